@@ -32,6 +32,16 @@ def best_phase_mse(outputs: torch.Tensor, candidates: torch.Tensor) -> torch.Ten
     return ((squared - 2.0 * cross) / frames).clamp_min(0.0).min(dim=1).values
 
 
+def best_phase_frame_errors(outputs: torch.Tensor, candidates: torch.Tensor) -> torch.Tensor:
+    """(B, W) per-frame MSE of `outputs` (B, W, 30) against the one of the `candidates` (P, W, 30)
+    that fits each whole sequence best: how far each frame is from the cycle it has joined."""
+    cross = torch.einsum("bwc,pwc->bpw", outputs, candidates)
+    squared = (outputs * outputs).sum(dim=2)[:, None] + (candidates * candidates).sum(dim=2)[None]
+    errors = ((squared - 2.0 * cross) / outputs.shape[2]).clamp_min(0.0)
+    best = errors.detach().mean(dim=2).argmin(dim=1)
+    return errors[torch.arange(len(best)), best]
+
+
 class Generator(nn.Module):
     """Elman network: h_t = tanh(W_l label + W_c h_{t-1} + b), y_t = tanh(W_o h_t + b_o).
 

@@ -5,9 +5,12 @@ with the paper's adaptive goal: a gait whose error is above the current goal is 
 weight, one that meets it only keeps its place, and once every gait meets the goal the goal
 tightens, until it reaches the final goal (0.001 in [-1, 1] units). Each run of a gait starts
 either from the rest state, from a hidden state that another gait passes through (every phase
-of every other gait's current cycle), or from a perturbed state of its own cycle, and is scored
-only after a grace period, against the target cycle at its best phase. No target is ever given
-for the frames between gaits: the transitions stay emergent, as in the paper.
+of every other gait's current cycle), from a perturbed state of its own cycle, or where its
+long free run got to in the previous epoch (so the cycle it keeps after thousands of frames is
+trained too, not only its first cycles), and is scored only after a grace period, against the
+target cycle at its best phase. Runs from other states are also scored against the gait's own
+long-run cycle, so that a gait has one attractor and not several near the data. No target is
+ever given for the frames between gaits: the transitions stay emergent, as in the paper.
 """
 
 from __future__ import annotations
@@ -43,24 +46,27 @@ class TrainConfig:
     scored_frames: int = 60
     learning_rate: float = 1e-3
     attractor_learning_rate: float = 1e-3
-    final_learning_rate: float = 2e-4
+    final_learning_rate: float = 5e-5
     attractor_goal: float = 0.01
     phase_samples: int = 12
     noise_starts: int = 2
-    worst_weight: float = 1.0
+    steady_runs: bool = True
+    own_cycle_weight: float = 1.0
+    worst_weight: float = 0.0
     reweigh_switches: bool = False
     start_noise: float = 0.3
     met_weight: float = 0.2
     max_epochs: int = 4500
     max_seconds: float | None = None
     polish_epochs: int = 1500
-    check_every: int = 100
-    check_frames: int = 1000
+    check_every: int = 50
+    finish_goal: float = 0.00125
+    check_frames: int = 10_000
     collapse_factor: float = 10.0
     move_margin: float = 1.25
     move_weight: float = 10.0
     bone_margin: float = 0.03
-    bone_weight: float = 10.0
+    bone_weight: float = 15.0
     smooth_ratio: float = 0.95
     smooth_weight: float = 30.0
     filter_noise: float = 0.1
@@ -100,6 +106,7 @@ class TrainResult:
     model: Model
     history: list[EpochReport] = field(default_factory=list)
     reached_goal: bool = False
+    targets_met: bool = False           # a checkpoint passed every check of the evaluation
     interrupted: bool = False
 
 
@@ -207,12 +214,13 @@ class _GeneratorTrainer:
         self.net.initialise(rng, config.context_gain)
         self.optimiser = torch.optim.Adam(self.net.parameters(), lr=config.learning_rate)
         self.cycle_states: list | None = None
+        self.steady_states: list | None = None  # where each gait's long free run has got to
+        self.steady_cycles: list | None = None  # the last cycle of each long free run (outputs)
         self.goal = config.first_goal
         self.best_score = float("inf")
         self.best_state = copy.deepcopy(self.net.state_dict())
         self.best_optimiser = copy.deepcopy(self.optimiser.state_dict())
         self.rollbacks = 0
-        self.polishing = False  # once the final goal is met, the worst switch runs weigh extra
         self.switch_weights: dict[tuple[str, str], float] = {}
 
     def reweigh(self, evaluation) -> None:
@@ -227,7 +235,7 @@ class _GeneratorTrainer:
             self.switch_weights[key] = min(8.0, 2.0 * weight) if failed else max(1.0, 0.5 * weight)
 
     def _starts(self):
-        """Per gait: start states, each part named (rest, from:<other gait>, own noise)."""
+        """Per gait: start states, each part named (rest, from:<other gait>, noise, steady)."""
         torch, config = self.torch, self.config
         groups = []
         for g in range(len(self.names)):
@@ -241,6 +249,9 @@ class _GeneratorTrainer:
                 pick = torch.randint(len(own), (config.noise_starts,), generator=self.rng)
                 noise = torch.randn(config.noise_starts, config.hidden, generator=self.rng) * config.start_noise
                 parts.append(("noise", (own[pick] + noise).clamp(-1.0, 1.0)))
+                if config.steady_runs:
+                    steady = own[-1:] if self.steady_states is None else self.steady_states[g]
+                    parts.append(("steady", steady))
             groups.append(parts)
         return groups
 
@@ -248,10 +259,11 @@ class _GeneratorTrainer:
         """One gradient step over every gait and start; returns per-gait (mse, worst) and the loss.
 
         A gait's mse, which the goal is about, is that of its run from rest (the paper's fit);
-        its worst is the worst single run from rest or from another gait's state. Every part (rest,
-        each other gait's states, noisy own states) below the goal weighs less. Until the attractor phase the run from rest is
-        scored at a fixed phase from its first frame, which is what gets the oscillation going;
-        after it, like every other start, at its best phase after the grace period.
+        its worst is the worst single run from rest, from another gait's state or of its long
+        free run. Every part (rest, each other gait's states, noisy own states, the long run) below
+        the goal weighs less. Until the attractor phase the run from rest is scored at a fixed
+        phase from its first frame, which is what gets the oscillation going; after it, like every
+        other start, at its best phase after the grace period.
         """
         from bmpuppet.nets import best_phase_mse
 
@@ -263,7 +275,7 @@ class _GeneratorTrainer:
                             for g, n in enumerate(sizes)])
         (outputs, hidden_states), _ = self.net(labels, self.steps, starts)
         total = outputs.new_zeros(())
-        mse, worst, new_cycle_states = {}, {}, []
+        mse, worst, new_cycle_states, new_steady_states, new_steady_cycles = {}, {}, [], [], []
         offset = 0
         net = self.net
         shown = torch.tanh(starts @ net.w_out.T + net.b_out)
@@ -283,10 +295,15 @@ class _GeneratorTrainer:
                     losses = best_phase_mse(outputs[offset:offset + n, config.grace:], self.candidates[g])
                 mean = losses.mean()
                 value = float(mean.detach())
-                if part.startswith("from:") and self.polishing:
+                if part.startswith("from:") and self.finishing and config.worst_weight:
                     mean = mean + config.worst_weight * losses.max()
                 if part == "rest":
                     mse[name] = value
+                if part == "steady":
+                    new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
+                    new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
+                elif part != "rest" and config.own_cycle_weight and self.steady_cycles is not None:
+                    total = total + config.own_cycle_weight * self._own_cycle_error(g, outputs[offset:offset + n, config.grace:])
                 if part != "noise":
                     worst[name] = max(worst[name], float(losses.max().detach()))
                 boost = self.switch_weights.get((name, part), 1.0)
@@ -297,12 +314,30 @@ class _GeneratorTrainer:
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)
         self.optimiser.step()
         self.cycle_states = new_cycle_states
+        self.steady_states = new_steady_states or None
+        self.steady_cycles = new_steady_cycles or None
         return mse, worst, float(total.detach())
+
+    def _own_cycle_error(self, g: int, scored):
+        """How far the scored frames of runs from other states lie from the cycle that the gait's
+        own long free run follows (MSE at the best phase): one attractor per gait, not several."""
+        from bmpuppet.nets import best_phase_frame_errors
+
+        torch = self.torch
+        own = self.steady_cycles[g]
+        index = (torch.arange(len(own))[:, None] + torch.arange(scored.shape[1])[None, :]) % len(own)
+        return best_phase_frame_errors(scored, own[index]).mean()
 
     @property
     def attracting(self) -> bool:
         """True once runs start from other gaits' states too (the goal is tight enough)."""
         return self.goal <= self.config.attractor_goal
+
+    @property
+    def finishing(self) -> bool:
+        """True near the final goal, where the full evaluation picks the checkpoint (and the worst
+        switch runs weigh extra, with worst_weight)."""
+        return self.attracting and self.goal <= self.config.finish_goal
 
     def consider(self, mse: Mapping[str, float], worst: Mapping[str, float]) -> None:
         """Keep the weights with the lowest worst-case error among those trained as attractors.
@@ -323,6 +358,7 @@ class _GeneratorTrainer:
             self.optimiser.load_state_dict(self.best_optimiser)
             for group in self.optimiser.param_groups:
                 group["lr"] = rate
+            self.steady_states = self.steady_cycles = None
             self.rollbacks += 1
 
     def tighten(self, mse: Mapping[str, float]) -> bool:
@@ -376,9 +412,10 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
           extra_metadata: Mapping[str, object] | None = None) -> TrainResult:
     """Train generator and filter on the named cycles ((frames, 15, 2) metres each).
 
-    Stops when every gait meets the final goal (after `polish_epochs` more), at `max_epochs`,
-    at `max_seconds` (which makes the result depend on the machine's speed), or on Ctrl-C; in
-    every case the result holds the best weights seen.
+    Stops when a checkpoint passes every check of the evaluation, `polish_epochs` after every
+    gait meets the final goal, at `max_epochs`, at `max_seconds` (which makes the result depend
+    on the machine's speed), or on Ctrl-C; in every case the result holds the checkpoint with
+    the best evaluation score, or without one the weights with the lowest worst-run error.
     """
     import torch
 
@@ -408,9 +445,8 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
             result.history.append(report)
             trainer.consider(mse, worst)
             if not result.reached_goal and trainer.tighten(mse):
-                result.reached_goal = trainer.polishing = True
-            polishing = config.polish_epochs - polish_left
-            if result.reached_goal and config.check_every and polishing % config.check_every == 0:
+                result.reached_goal = True
+            if trainer.finishing and config.check_every and epoch % config.check_every == 0:
                 evaluation = _check(trainer.net, filt, names, cycles, fps, lo, hi, config)
                 report.check_score = evaluation.score()
                 if config.reweigh_switches:
@@ -419,12 +455,15 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
                     checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()))
             if on_epoch is not None:
                 on_epoch(report)
+            if checked[0] < 1.0:
+                break
             if result.reached_goal:
-                if polish_left <= 0 or checked[0] < 1.0:
+                if polish_left <= 0:
                     break
                 polish_left -= 1
     except KeyboardInterrupt:
         result.interrupted = True
+    result.targets_met = checked[0] < 1.0
     trainer.net.load_state_dict(checked[1] if checked[1] is not None else trainer.best_state)
     generator_seconds = time.monotonic() - started
     metadata = {

@@ -3,7 +3,8 @@
 import numpy as np
 import torch
 
-from bmpuppet.nets import Generator, TransitionFilter, best_phase_mse, model_from_modules, modules_from_model
+from bmpuppet.nets import (Generator, TransitionFilter, best_phase_frame_errors, best_phase_mse, model_from_modules,
+                          modules_from_model)
 
 torch.set_num_threads(1)
 
@@ -24,6 +25,20 @@ def test_best_phase_mse_finds_the_phase_and_equals_the_plain_mse_there():
     assert torch.isclose(losses[1], torch.tensor(0.01, dtype=losses.dtype))
     plain = ((other[None] - candidates) ** 2).mean(dim=(1, 2)).min()
     assert torch.isclose(losses[2], plain)
+
+
+def test_frame_errors_are_taken_at_the_phase_that_fits_the_whole_run():
+    rng = np.random.default_rng(1)
+    cycle = rng.uniform(-1, 1, size=(7, 30))
+    candidates = phase_candidates(cycle, 12)
+    joined = candidates[4].clone()
+    joined[2] += 0.3
+    errors = best_phase_frame_errors(torch.stack([candidates[6], joined]), candidates)
+    assert errors.shape == (2, 12)
+    assert errors[0].max() < 1e-12
+    assert torch.isclose(errors[1, 2], torch.tensor(0.09, dtype=errors.dtype))
+    assert torch.cat([errors[1, :2], errors[1, 3:]]).max() < 1e-12
+    assert torch.isclose(errors.mean(dim=1), best_phase_mse(torch.stack([candidates[6], joined]), candidates)).all()
 
 
 def test_generator_is_an_elman_network_with_the_label_held_constant():

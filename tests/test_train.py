@@ -31,7 +31,7 @@ def tiny_cycles():
 # The tiny cycles are not rigid bodies, so the body-limit and smoothness penalties are off for them.
 TINY = TrainConfig(hidden=32, filter_hidden=8, first_goal=0.05, goal=0.01, attractor_goal=0.05, grace=8,
                    scored_frames=16, phase_samples=4, noise_starts=2, learning_rate=5e-3,
-                   attractor_learning_rate=5e-3, final_learning_rate=3e-3, max_epochs=600,
+                   attractor_learning_rate=5e-3, final_learning_rate=2e-3, max_epochs=600,
                    move_weight=0.0, bone_weight=0.0, smooth_weight=0.0, polish_epochs=0, check_every=0,
                    filter_epochs=300, threads=1)
 

@@ -42,10 +42,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--polish-epochs", type=int, default=d.polish_epochs,
                        help=f"epochs to go on once the goal is met (default {d.polish_epochs})")
     train.add_argument("--worst-weight", type=float, default=d.worst_weight,
-                       help="while polishing, extra weight of the worst run started from another gait's state "
+                       help="near the final goal, extra weight of the worst run started from another gait's state "
                             f"(default {d.worst_weight:g})")
     train.add_argument("--reweigh", action="store_true",
-                       help="while polishing, double the weight of switches that failed the last check")
+                       help="near the final goal, double the weight of switches that failed the last check")
     train.add_argument("--filter-noise", type=float, default=d.filter_noise,
                        help=f"input noise of the denoising filter, [-1, 1] units; 0 = plain auto-associator "
                             f"(default {d.filter_noise})")
@@ -95,6 +95,7 @@ def run_train(args: argparse.Namespace) -> int:
             bar.close()
     meta = result.model.metadata
     state = ("interrupted; kept the best model so far" if result.interrupted
+             else "every evaluation target met" if result.targets_met
              else "goal reached" if result.reached_goal else "stopped at the epoch or time limit before the goal")
     print(f"{state}: {meta['epochs']} epochs in {meta['seconds']} s, worst start MSE {meta['best_worst_mse']:.5f}")
     print(f"wrote {args.output} and {loss_curve_path(args.output)}")
