@@ -7,6 +7,7 @@ from bmpuppet.assets import DEFAULT_GAITSET, DEFAULT_MODEL
 from bmpuppet.cli import main
 from bmpuppet.files import load_npz
 from bmpuppet.gaitset import load_gaitset
+from bmpuppet.metrics import BONE_TOLERANCE, evaluate
 from bmpuppet.model import load_model
 from bmpuppet.train import gaitset_digest
 
@@ -33,6 +34,16 @@ def test_model_knows_the_gait_sets_gaits_in_label_order(shipped):
 def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
     model, gaitset = shipped
     assert model.metadata["gaitset_sha256"] == gaitset_digest(gaitset.names, gaitset.cycles)
+
+
+def test_shipped_model_meets_every_evaluation_target_but_bone_stretch_within_a_tenth_of_a_percent(shipped):
+    """The README's results, as a guard: every switch phase settles within 48 frames, fit and
+    stability hold; only the bone stretch (5.08% through walk_a -> run) is not yet met."""
+    model, gaitset = shipped
+    evaluation = evaluate(model, gaitset.cycles, timed=False)
+    checks = evaluation.checks()
+    assert [name for name, ok in checks.items() if not ok] in ([], ["bones_keep_length"])
+    assert max(s.bone_error for s in evaluation.switches) < BONE_TOLERANCE + 0.001
 
 
 def test_generate_on_a_steady_gait_reproduces_its_cycle(shipped, tmp_path, capsys):
