@@ -132,8 +132,9 @@ def _seed_everything(seed: int, threads: int):
     return generator
 
 
-def _phase_candidates(cycle: np.ndarray, frames: int) -> np.ndarray:
-    """(P, frames, 30): the cycle started at each of its P phases, repeated to `frames` long."""
+def _phase_candidates(cycle, frames: int):
+    """(P, frames, 30): the cycle (a (P, 30) array or tensor) started at each of its P phases,
+    repeated to `frames` long."""
     length = len(cycle)
     index = (np.arange(length)[:, None] + np.arange(frames)[None, :]) % length
     return cycle[index]
@@ -303,7 +304,8 @@ class _GeneratorTrainer:
                     new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
                     new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
                 elif part != "rest" and config.own_cycle_weight and self.steady_cycles is not None:
-                    total = total + config.own_cycle_weight * self._own_cycle_error(g, outputs[offset:offset + n, config.grace:])
+                    scored = outputs[offset:offset + n, config.grace:]
+                    total = total + config.own_cycle_weight * self._own_cycle_error(g, scored)
                 if part != "noise":
                     worst[name] = max(worst[name], float(losses.max().detach()))
                 boost = self.switch_weights.get((name, part), 1.0)
@@ -323,10 +325,7 @@ class _GeneratorTrainer:
         own long free run follows (MSE at the best phase): one attractor per gait, not several."""
         from bmpuppet.nets import best_phase_frame_errors
 
-        torch = self.torch
-        own = self.steady_cycles[g]
-        index = (torch.arange(len(own))[:, None] + torch.arange(scored.shape[1])[None, :]) % len(own)
-        return best_phase_frame_errors(scored, own[index]).mean()
+        return best_phase_frame_errors(scored, _phase_candidates(self.steady_cycles[g], scored.shape[1])).mean()
 
     @property
     def attracting(self) -> bool:
@@ -435,7 +434,7 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
     result = TrainResult(model=None)  # type: ignore[arg-type]
     polish_left = config.polish_epochs
     epoch = 0
-    checked: tuple[float, dict | None] = (float("inf"), None)
+    checked: tuple[float, dict | None, int | None] = (float("inf"), None, None)  # score, weights, epoch
     try:
         while epoch < config.max_epochs and (config.max_seconds is None
                                              or time.monotonic() - started < config.max_seconds):
@@ -452,7 +451,7 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
                 if config.reweigh_switches:
                     trainer.reweigh(evaluation)
                 if report.check_score < checked[0]:
-                    checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()))
+                    checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()), epoch)
             if on_epoch is not None:
                 on_epoch(report)
             if checked[0] < 1.0:
@@ -473,6 +472,7 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
         "interrupted": result.interrupted,
         "best_worst_mse": trainer.best_score,
         "best_check_score": checked[0] if checked[1] is not None else None,
+        "best_check_epoch": checked[2],
         "rollbacks": trainer.rollbacks,
         "switch_weights": {f"{t}<-{p}": w for (t, p), w in trainer.switch_weights.items()},
         "seconds": round(generator_seconds, 1),

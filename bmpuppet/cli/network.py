@@ -98,6 +98,9 @@ def run_train(args: argparse.Namespace) -> int:
              else "every evaluation target met" if result.targets_met
              else "goal reached" if result.reached_goal else "stopped at the epoch or time limit before the goal")
     print(f"{state}: {meta['epochs']} epochs in {meta['seconds']} s, worst start MSE {meta['best_worst_mse']:.5f}")
+    if meta["best_check_epoch"] is not None:
+        print(f"kept the weights of epoch {meta['best_check_epoch']}, the best evaluation score "
+              f"{meta['best_check_score']:.3f} (below 1: every check passes)")
     print(f"wrote {args.output} and {loss_curve_path(args.output)}")
     return 130 if result.interrupted else 0
 
