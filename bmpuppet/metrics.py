@@ -200,21 +200,21 @@ class Evaluation:
 
 
 def _bone_lengths(markers: np.ndarray) -> np.ndarray:
-    """(N, 4) lengths of the thighs and shanks of markers (N, 15, 2)."""
+    """(..., 4) lengths of the thighs and shanks of markers (..., 15, 2)."""
     pairs = [(INDEX[a], INDEX[b]) for a, b in (BONES[name] for name in LEG_BONES)]
-    return np.stack([np.linalg.norm(markers[:, a] - markers[:, b], axis=-1) for a, b in pairs], axis=1)
+    return np.stack([np.linalg.norm(markers[..., a, :] - markers[..., b, :], axis=-1) for a, b in pairs], axis=-1)
 
 
 def _largest_moves(markers: np.ndarray) -> np.ndarray:
-    """(N-1,) largest marker displacement between consecutive frames (metres)."""
+    """(N-1, ...) largest marker displacement between consecutive frames of markers (N, ..., 15, 2)."""
     return np.linalg.norm(np.diff(markers, axis=0), axis=-1).max(axis=-1)
 
 
 def _warm_states(osc: Oscillator, gait: str, cycle_frames: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(hidden state, its twice-filtered output) at each frame of one cycle, after a warm-up."""
+    """(twice-filtered output, hidden state) at each frame of one cycle, after a warm-up."""
     osc.reset()
     osc.set_gait(gait)
-    run_units(osc, GRACE + FIT_CYCLES * cycle_frames)
+    osc.state = osc.run_batch(osc.state, GRACE + FIT_CYCLES * cycle_frames, filter_passes=0)[1][0]
     return [(osc.step_units()[2], osc.state) for _ in range(cycle_frames)]
 
 
@@ -243,10 +243,11 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
         length = len(cycle)
         osc.reset()
         osc.set_gait(name)
-        early = run_units(osc, GRACE + FIT_CYCLES * length)
+        early, hidden = osc.run_batch(osc.state, GRACE + FIT_CYCLES * length)
+        _, hidden = osc.run_batch(hidden, stability_frames - len(early) - 4 * length, filter_passes=0)
+        late, _ = osc.run_batch(hidden, 4 * length)
+        early, late = early[:, 0], late[:, 0]
         fit_mse, _ = best_phase(early[GRACE:, 0], cycle)
-        run_units(osc, stability_frames - len(early) - 4 * length)
-        late = run_units(osc, 4 * length)
         period, period_error = oscillation_period(late[:, 0], 3 * length)
         stability_mse, _ = best_phase(late[-length:, 0], cycle)
         steady[name] = late[-length:, 0]
@@ -283,18 +284,14 @@ def step_median_seconds(model: Model, frames: int = TIMED_FRAMES) -> float:
 def _switch_report(osc: Oscillator, model: Model, source: str, target: str,
                    states: list[tuple[np.ndarray, np.ndarray]], cycle: np.ndarray,
                    cycle_metres: np.ndarray) -> SwitchReport:
-    settle: list[int | None] = []
-    bone_error, largest_move = 0.0, 0.0
     reference = _bone_lengths(cycle_metres).mean(axis=0)
-    for shown, state in states:
-        before = model.to_metres(shown)
-        osc.state = state
-        osc.set_gait(target)
-        outputs = run_units(osc, SETTLE_RUN)
-        settle.append(settle_frames(outputs[:, 0], cycle))
-        markers = np.concatenate([before[None], model.to_metres(outputs[:, 2])])
-        bone_error = max(bone_error, float(np.abs(_bone_lengths(markers) / reference - 1.0).max()))
-        largest_move = max(largest_move, float(_largest_moves(markers).max()))
+    shown = np.array([frame for frame, _ in states])
+    osc.set_gait(target)
+    outputs, _ = osc.run_batch(np.array([state for _, state in states]), SETTLE_RUN)
+    settle = [settle_frames(outputs[:, run, 0], cycle) for run in range(len(states))]
+    markers = model.to_metres(np.concatenate([shown[None], outputs[:, :, 2]]))
+    bone_error = float(np.abs(_bone_lengths(markers) / reference - 1.0).max())
+    largest_move = float(_largest_moves(markers).max())
     settled = [s for s in settle if s is not None]
     complete = len(settled) == len(settle)
     return SwitchReport(

@@ -23,6 +23,12 @@ class FilterPassesError(InputError, ValueError):
     """filter_passes must be 0, 1 or 2."""
 
 
+def _checked_passes(passes: int) -> int:
+    if isinstance(passes, bool) or passes not in range(MAX_FILTER_PASSES + 1):
+        raise FilterPassesError(f"filter passes must be 0, 1 or 2, got {passes!r}")
+    return int(passes)
+
+
 class Oscillator:
     """Steps a Model: Elman generator, then 0, 1 or 2 passes of the transition filter."""
 
@@ -62,9 +68,7 @@ class Oscillator:
 
     @filter_passes.setter
     def filter_passes(self, passes: int) -> None:
-        if isinstance(passes, bool) or passes not in range(MAX_FILTER_PASSES + 1):
-            raise FilterPassesError(f"filter passes must be 0, 1 or 2, got {passes!r}")
-        self._filter_passes = int(passes)
+        self._filter_passes = _checked_passes(passes)
 
     @property
     def label(self) -> np.ndarray:
@@ -136,6 +140,29 @@ class Oscillator:
         """Advance one frame; raw, once and twice filtered output (3, 30) in [-1, 1] units."""
         self._advance(MAX_FILTER_PASSES)
         return self._units.copy()
+
+    def run_batch(self, states: np.ndarray, frames: int, filter_passes: int = MAX_FILTER_PASSES
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Run B copies of the network side by side from hidden states (B, hidden) under the
+        current label, without touching this oscillator's own state.
+
+        Returns the outputs (frames, B, filter_passes + 1, 30) in [-1, 1] units (raw first) and
+        the hidden states after the last frame. The arithmetic is `step_units`'s, as products of
+        matrices, so an evaluation of hundreds of runs costs a few hundred matrix products.
+        """
+        filter_passes = _checked_passes(filter_passes)
+        h = np.array(states, dtype=np.float64, ndmin=2)
+        if h.shape[1:] != self._h.shape:
+            raise InputError(f"hidden states must have shape (B, {len(self._h)}), got {h.shape}")
+        outputs = np.empty((frames, len(h), filter_passes + 1, len(self._b_out)))
+        context_t, out_t = self._w_context.T, self._w_out.T
+        f_in_t, f_out_t = self._f_w_in.T, self._f_w_out.T
+        for t in range(frames):
+            h = np.tanh(h @ context_t + self._drive)
+            y = outputs[t, :, 0] = np.tanh(h @ out_t + self._b_out)
+            for i in range(filter_passes):
+                y = outputs[t, :, i + 1] = np.tanh(np.tanh(y @ f_in_t + self._f_b_in) @ f_out_t + self._f_b_out)
+        return outputs, h
 
     def step_all(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance one frame; raw, once- and twice-filtered markers, each (15, 2) metres."""

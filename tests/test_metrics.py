@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from test_oscillator import random_model
 
-from bmpuppet.metrics import (JUMP_FACTOR, SETTLE_TOLERANCE, best_phase, evaluate, oscillation_period,
-                              settle_frames)
+from bmpuppet.markers import BONES, INDEX
+from bmpuppet.metrics import (FIT_CYCLES, GRACE, JUMP_FACTOR, LEG_BONES, SETTLE_RUN, SETTLE_TOLERANCE, best_phase,
+                              evaluate, oscillation_period, settle_frames)
+from bmpuppet.oscillator import Oscillator
 
 RNG = np.random.default_rng(4)
 
@@ -60,6 +62,30 @@ def test_evaluation_covers_every_ordered_switch_from_every_frame_and_is_plain_js
     assert not evaluation.checks()["fit"]
     assert len(evaluation.smoothness[0].raw) == 95
     json.dumps(evaluation.as_dict(), allow_nan=False)
+
+
+def test_a_switchs_body_measures_are_those_of_the_oscillator_switched_at_each_frame_of_the_cycle():
+    model = random_model(gain=1.0)
+    rng = np.random.default_rng(2)
+    cycles = {name: rng.normal(0, 0.3, (length, 15, 2)) for name, length in zip(model.gait_names, (6, 7, 5))}
+    switch = evaluate(model, cycles, stability_frames=300).switches[1]
+    assert (switch.source, switch.target) == ("walk_a", "run")
+    reference = [np.linalg.norm(cycles["run"][:, INDEX[a]] - cycles["run"][:, INDEX[b]], axis=-1).mean()
+                 for a, b in (BONES[name] for name in LEG_BONES)]
+    bone_error, largest_move = 0.0, 0.0
+    for frame in range(6):
+        osc = Oscillator(model)
+        osc.set_gait("walk_a")
+        for _ in range(GRACE + FIT_CYCLES * 6 + frame + 1):
+            shown = osc.step_all()[2]
+        osc.set_gait("run")
+        markers = np.array([shown] + [osc.step_all()[2] for _ in range(SETTLE_RUN)])
+        for (a, b), length in zip((BONES[name] for name in LEG_BONES), reference):
+            stretch = np.linalg.norm(markers[:, INDEX[a]] - markers[:, INDEX[b]], axis=-1) / length - 1.0
+            bone_error = max(bone_error, np.abs(stretch).max())
+        largest_move = max(largest_move, np.linalg.norm(np.diff(markers, axis=0), axis=-1).max())
+    assert switch.bone_error == pytest.approx(bone_error, rel=1e-9)
+    assert switch.largest_move == pytest.approx(largest_move, rel=1e-9)
 
 
 def passing_evaluation():

@@ -116,3 +116,29 @@ def test_runtime_loads_a_model_file_without_importing_torch(tmp_path):
             f"o = Oscillator.from_file({str(tmp_path / 'm.npz')!r}); o.set_gait('run'); o.step(); "
             "assert 'torch' not in sys.modules, 'torch was imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_run_batch_equals_each_run_stepped_alone_and_leaves_the_oscillator_alone():
+    model = random_model()
+    osc = Oscillator(model)
+    osc.set_gait("run")
+    starts = np.random.default_rng(1).uniform(-1, 1, (4, model.hidden))
+    outputs, last = osc.run_batch(starts, 60)
+    raw_only, _ = osc.run_batch(starts, 60, filter_passes=0)
+    assert outputs.shape == (60, 4, 3, 30) and raw_only.shape == (60, 4, 1, 30)
+    np.testing.assert_array_equal(osc.state, np.zeros(model.hidden))
+    for run, start in enumerate(starts):
+        alone = Oscillator(model)
+        alone.set_gait("run")
+        alone.state = start
+        expected = np.array([alone.step_units() for _ in range(60)])
+        np.testing.assert_allclose(outputs[:, run], expected, atol=1e-12, rtol=0)
+        np.testing.assert_allclose(raw_only[:, run, 0], expected[:, 0], atol=1e-12, rtol=0)
+        np.testing.assert_allclose(last[run], alone.state, atol=1e-12, rtol=0)
+    assert np.abs(np.diff(outputs[:, :, 0], axis=0)).max() > 1e-3, "the test model should move"
+
+
+def test_run_batch_refuses_states_of_the_wrong_size():
+    osc = Oscillator(random_model())
+    with pytest.raises(InputError, match="hidden states"):
+        osc.run_batch(np.zeros((2, 7)), 5)
