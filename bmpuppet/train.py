@@ -70,7 +70,8 @@ class TrainConfig:
     smooth_ratio: float = 0.95
     smooth_weight: float = 30.0
     filter_noise: float = 0.1
-    filter_epochs: int = 3000
+    filter_epochs: int = 6000
+    filter_bone_weight: float = 10.0
     context_gain: float = 1.1
 
     def check(self) -> None:
@@ -83,8 +84,8 @@ class TrainConfig:
             raise InputError("grace must be >= 0 and scored frames >= 1")
         if self.threads < 1:
             raise InputError("threads must be at least 1")
-        if self.filter_noise < 0:
-            raise InputError("filter noise must be >= 0")
+        if self.filter_noise < 0 or self.filter_bone_weight < 0:
+            raise InputError("filter noise and filter bone weight must be >= 0")
 
 
 @dataclass
@@ -165,7 +166,11 @@ class _BodyLimits:
         return self.torch.stack([(markers[..., a, :] - markers[..., b, :]).norm(dim=-1) for a, b in self.bones], dim=-1)
 
     def _markers(self, frames):
-        return (self.lo + (frames + 1.0) * self.half_span).reshape(*frames.shape[:2], -1, 2)
+        return (self.lo + (frames + 1.0) * self.half_span).reshape(*frames.shape[:-1], -1, 2)
+
+    def leg_lengths(self, frames):
+        """(..., 4) thigh and shank lengths (metres) of frames (..., 30) in [-1, 1] units."""
+        return self._lengths(self._markers(frames))
 
     def penalty(self, raw, filtered, gait: int):
         """raw and twice-filtered frames (B, T, 30) in [-1, 1] units, the first being the frame
@@ -193,13 +198,13 @@ class _BodyLimits:
 class _GeneratorTrainer:
     """One optimiser and the bookkeeping of starts, goal and best checkpoint."""
 
-    def __init__(self, names: Sequence[str], targets: Sequence[np.ndarray], cycles_metres: Sequence[np.ndarray],
-                 lo: np.ndarray, hi: np.ndarray, filt, config: TrainConfig, rng) -> None:
+    def __init__(self, names: Sequence[str], targets: Sequence[np.ndarray], body: _BodyLimits, filt,
+                 config: TrainConfig, rng) -> None:
         import torch
 
         from bmpuppet.nets import Generator
 
-        self.body = _BodyLimits(cycles_metres, lo, hi, config)
+        self.body = body
         self.filt = filt
         self.torch = torch
         self.names = tuple(names)
@@ -388,18 +393,27 @@ def _check(net, filt, names: Sequence[str], cycles: Mapping[str, np.ndarray], fp
     return evaluate(model, cycles, stability_frames=config.check_frames, timed=False)
 
 
-def _train_filter(frames: np.ndarray, config: TrainConfig, rng):
-    """Auto-associate every frame of every gait, optionally from noisy inputs (denoising)."""
+def _train_filter(frames: np.ndarray, config: TrainConfig, rng, body: _BodyLimits):
+    """Auto-associate every frame of every gait, optionally from noisy inputs (denoising).
+
+    A denoiser returns a blend of the known postures near its input, and a blend of postures
+    has shorter bones than any of them; with filter_bone_weight, an output whose thighs and
+    shanks differ in length from those of the frame it reconstructs costs extra.
+    """
     import torch
 
     from bmpuppet.nets import TransitionFilter
 
     filt = TransitionFilter(config.filter_hidden)
     target = torch.as_tensor(frames, dtype=torch.float32)
+    target_lengths = body.leg_lengths(target)
     optimiser = torch.optim.Adam(filt.parameters(), lr=3e-3)
     for _ in range(config.filter_epochs):
         noisy = target + config.filter_noise * torch.randn(target.shape, generator=rng)
-        _, loss = filt(noisy, target)
+        output, loss = filt(noisy, target)
+        if config.filter_bone_weight:
+            stretch = body.leg_lengths(output) / target_lengths - 1.0
+            loss = loss + config.filter_bone_weight * stretch.pow(2).mean()
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -429,8 +443,10 @@ def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, co
 
     targets = [2.0 * (np.asarray(cycles[n], dtype=np.float64).reshape(len(cycles[n]), -1) - lo) / (hi - lo) - 1.0
                for n in names]
-    filt = _train_filter(np.concatenate(targets), config, torch.Generator().manual_seed(config.seed + FILTER_SEED_OFFSET))
-    trainer = _GeneratorTrainer(names, targets, [cycles[n] for n in names], lo, hi, filt, config, rng)
+    body = _BodyLimits([cycles[n] for n in names], lo, hi, config)
+    filt = _train_filter(np.concatenate(targets), config,
+                         torch.Generator().manual_seed(config.seed + FILTER_SEED_OFFSET), body)
+    trainer = _GeneratorTrainer(names, targets, body, filt, config, rng)
     result = TrainResult(model=None)  # type: ignore[arg-type]
     polish_left = config.polish_epochs
     epoch = 0

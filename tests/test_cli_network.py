@@ -76,3 +76,20 @@ def test_a_damaged_model_file_is_one_line_not_a_traceback(trained, capsys, tmp_p
     assert main(["evaluate", "--model", str(bad), "--data", str(data)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("bmpuppet: error: model") and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("flag", ["--filter-bone-weight", "--filter-noise"])
+def test_a_negative_filter_setting_is_one_line_before_any_training(trained, capsys, tmp_path, flag):
+    data, _ = trained
+    code = main(["train", "--data", str(data), "-o", str(tmp_path / "m.npz"), flag, "-1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "must be >= 0" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_the_filter_bone_weight_given_is_the_one_trained_with(trained, tmp_path):
+    from bmpuppet.model import load_model
+
+    data, _ = trained
+    assert train_tiny(data, tmp_path / "m.npz", "--filter-bone-weight", "2.5") == 0
+    assert load_model(tmp_path / "m.npz").metadata["config"]["filter_bone_weight"] == 2.5

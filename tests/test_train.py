@@ -8,6 +8,7 @@ import torch
 
 from bmpuppet.errors import OverwriteError
 from bmpuppet.gaitset import GaitSet, save_gaitset
+from bmpuppet.markers import BONES, INDEX
 from bmpuppet.metrics import best_phase, run_units
 from bmpuppet.model import load_model
 from bmpuppet.oscillator import Oscillator
@@ -28,12 +29,13 @@ def tiny_cycles():
     return cycles
 
 
-# The tiny cycles are not rigid bodies, so the body-limit and smoothness penalties are off for them.
+# The tiny cycles are not rigid bodies, so the body-limit, smoothness and filter bone penalties are
+# off for them.
 TINY = TrainConfig(hidden=32, filter_hidden=8, first_goal=0.05, goal=0.01, attractor_goal=0.05, grace=8,
                    scored_frames=16, phase_samples=4, noise_starts=2, learning_rate=5e-3,
                    attractor_learning_rate=5e-3, final_learning_rate=2e-3, max_epochs=600,
                    move_weight=0.0, bone_weight=0.0, smooth_weight=0.0, polish_epochs=0, check_every=0,
-                   filter_epochs=300, threads=1)
+                   filter_epochs=300, filter_bone_weight=0.0, threads=1)
 
 
 def test_same_seed_same_model_and_other_seed_another():
@@ -88,6 +90,45 @@ def test_denoising_filter_pulls_noisy_frames_back_more_than_a_plain_one():
     error_plain = ((filtered(plain, perturbed) - frames) ** 2).mean()
     error_noisy = ((filtered(noisy, perturbed) - frames) ** 2).mean()
     assert error_noisy < 0.8 * error_plain < 0.8 * ((perturbed - frames) ** 2).mean()
+
+
+def rigid_leg_cycles():
+    """tiny_cycles with legs of fixed thigh and shank lengths (0.42 and 0.41 m) that swing."""
+    cycles = tiny_cycles()
+    for cycle in cycles.values():
+        t = np.arange(len(cycle)) * 2 * np.pi / len(cycle)
+        for side, shift in (("r", 0.0), ("l", np.pi)):
+            hip, knee, ankle = (INDEX[f"{side}_{joint}"] for joint in ("hip", "knee", "ankle"))
+            thigh = 0.6 * np.sin(t + shift)
+            shank = thigh - 0.5 - 0.4 * np.cos(t + shift)
+            cycle[:, knee] = cycle[:, hip] + 0.42 * np.stack([np.sin(thigh), -np.cos(thigh)], axis=1)
+            cycle[:, ankle] = cycle[:, knee] + 0.41 * np.stack([np.sin(shank), -np.cos(shank)], axis=1)
+    return cycles
+
+
+def test_filter_bone_weight_keeps_the_legs_of_filtered_noisy_frames_at_length():
+    cycles = rigid_leg_cycles()
+    config = replace(TINY, max_epochs=1, filter_hidden=16, filter_noise=0.15, filter_epochs=1500)
+    plain = train(NAMES, cycles, 24.0, config).model
+    weighted = train(NAMES, cycles, 24.0, replace(config, filter_bone_weight=3.0)).model
+    frames = np.concatenate([plain.to_units(c) for c in cycles.values()])
+    perturbed = frames + np.random.default_rng(0).normal(0, 0.15, frames.shape)
+
+    def legs(units):
+        markers = plain.to_metres(units)
+        return np.stack([np.linalg.norm(markers[:, INDEX[a]] - markers[:, INDEX[b]], axis=-1)
+                         for a, b in (BONES[name] for name in ("thigh_r", "shank_r", "thigh_l", "shank_l"))], axis=1)
+
+    def twice(model, x):
+        for _ in range(2):
+            x = np.tanh(model.f_w_out @ np.tanh(model.f_w_in @ x.T + model.f_b_in[:, None]) + model.f_b_out[:, None]).T
+        return x
+
+    stretch = {name: np.abs(legs(twice(model, perturbed)) / legs(frames) - 1.0).mean()
+               for name, model in (("plain", plain), ("weighted", weighted))}
+    error = {name: ((twice(model, perturbed) - frames) ** 2).mean() for name, model in (("plain", plain), ("weighted", weighted))}
+    assert stretch["weighted"] < 0.5 * stretch["plain"]
+    assert error["weighted"] < 1.2 * error["plain"]
 
 
 def test_train_file_refuses_an_existing_model_before_training(tmp_path):

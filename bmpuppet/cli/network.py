@@ -49,6 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--filter-noise", type=float, default=d.filter_noise,
                        help=f"input noise of the denoising filter, [-1, 1] units; 0 = plain auto-associator "
                             f"(default {d.filter_noise})")
+    train.add_argument("--filter-bone-weight", type=float, default=d.filter_bone_weight,
+                       help="extra cost of filtered frames whose thighs and shanks change length; 0 = the "
+                            f"paper's plain reconstruction error (default {d.filter_bone_weight:g})")
     train.add_argument("--force", action="store_true", help="replace the model file and its loss curve")
     train.set_defaults(handler=run_train)
 
@@ -78,7 +81,7 @@ def run_train(args: argparse.Namespace) -> int:
                      seed=args.seed, threads=args.threads, max_seconds=args.max_seconds,
                      max_epochs=args.max_epochs, polish_epochs=args.polish_epochs,
                      worst_weight=args.worst_weight, reweigh_switches=args.reweigh,
-                     filter_noise=args.filter_noise)
+                     filter_noise=args.filter_noise, filter_bone_weight=args.filter_bone_weight)
     bars: list[tqdm] = []
 
     def progress(report) -> None:
