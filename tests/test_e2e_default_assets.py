@@ -7,7 +7,7 @@ from bmpuppet.assets import DEFAULT_GAITSET, DEFAULT_MODEL
 from bmpuppet.cli import main
 from bmpuppet.files import load_npz
 from bmpuppet.gaitset import load_gaitset
-from bmpuppet.metrics import BONE_TOLERANCE, evaluate
+from bmpuppet.metrics import evaluate
 from bmpuppet.model import load_model
 from bmpuppet.train import gaitset_digest
 
@@ -36,14 +36,12 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
     assert model.metadata["gaitset_sha256"] == gaitset_digest(gaitset.names, gaitset.cycles)
 
 
-def test_shipped_model_meets_every_evaluation_target_but_bone_stretch_within_a_tenth_of_a_percent(shipped):
-    """The README's results, as a guard: every switch phase settles within 48 frames, fit and
-    stability hold; only the bone stretch (5.08% through walk_a -> run) is not yet met."""
+def test_shipped_model_meets_every_evaluation_target(shipped):
+    """The README's results, as a guard: fit, period, stability, every switch phase settling
+    within 48 frames, the filter, bone lengths and moves, as `bmpuppet evaluate` checks them."""
     model, gaitset = shipped
     evaluation = evaluate(model, gaitset.cycles, timed=False)
-    checks = evaluation.checks()
-    assert [name for name, ok in checks.items() if not ok] in ([], ["bones_keep_length"])
-    assert max(s.bone_error for s in evaluation.switches) < BONE_TOLERANCE + 0.001
+    assert [name for name, ok in evaluation.checks().items() if not ok] == []
 
 
 def test_generate_on_a_steady_gait_reproduces_its_cycle(shipped, tmp_path, capsys):
