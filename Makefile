@@ -27,7 +27,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 # Rebuild the shipped gait set from the three DeepMimic clips, then retrain the shipped model
-# on it (about 4 minutes on 2 CPU cores). Both commands are the README's.
+# on it (3 min 24 s on the README's 2-core machine). Both commands are the README's.
 assets: $(STAMP)
 	test -d $(MOCAP) || { echo "no mocap clips at $(MOCAP); pass MOCAP=/path/to/deepmimic" >&2; exit 2; }
 	$(BIN)/bmpuppet data import $(MOCAP)/humanoid3d_walk.txt     --name walk_a -o $(ASSETS)/gaits.npz --replace
