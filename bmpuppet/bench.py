@@ -2,7 +2,9 @@
 
 Machines differ and are shared, so absolute numbers say little on their own: each part is
 set against something measured in the same run or fixed by physics (the torch model, the
-tick budget, the deadline, the wire-time floor of the bytes at the baud).
+tick budget, the deadline, the wire-time floor of the bytes at the baud). `--training` times
+instead a training from scratch against the 10-minute target, and checks that it gives the
+model's weights again.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from bmpuppet.keyboard import NoCommands
 from bmpuppet.loop import FPS, LatencyStats, RealClock, Scheduler
 from bmpuppet.session import BusOptions, RunOptions, RunSummary, run_puppet
 
+TRAINING_TARGET_S = 600.0
 STEP_REPEATS = 2000
 COMPUTE_TICKS = 2000
 BUS_TICKS = {57_600: 40, 1_000_000: 200}
@@ -119,18 +122,65 @@ def bus_time(n_servos: int = 8) -> list[dict]:
     return results
 
 
+def machine() -> dict:
+    """CPUs and the 1-minute load when the measuring started, so a loaded machine shows."""
+    return {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]}
+
+
 def run_bench(model_path: Path, calibration: Path, realtime_ticks: int = 2000) -> dict:
     """Every part, in one run; `realtime_ticks` sets the length of the lateness part."""
     if realtime_ticks < 1:
         from bmpuppet.errors import InputError
         raise InputError(f"--ticks must be at least 1, got {realtime_ticks}")
     return {
-        "machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
+        "machine": machine(),
         "oscillator_step": oscillator_step(model_path),
         "tick_compute": tick_compute(model_path, calibration),
         "lateness": lateness(model_path, calibration, realtime_ticks),
         "bus_time": bus_time(),
     }
+
+
+def training(model_path: Path, data_path: Path) -> dict:
+    """Train from scratch with the configuration a model file records, on the gait set it
+    names: wall time against the 10-minute target, and whether the weights come out the same."""
+    import numpy as np
+
+    from bmpuppet.errors import InputError
+    from bmpuppet.gaitset import load_gaitset
+    from bmpuppet.model import WEIGHT_NAMES, load_model
+    from bmpuppet.train import TrainConfig, gaitset_digest, train
+
+    model = load_model(model_path)
+    recorded = model.metadata.get("config")
+    if not isinstance(recorded, dict):
+        raise InputError(f"{model_path} records no training configuration to repeat")
+    try:
+        config = TrainConfig(**recorded)
+    except TypeError:
+        raise InputError(f"{model_path} was trained with options this version does not have") from None
+    gaitset = load_gaitset(data_path)
+    if model.metadata.get("gaitset_sha256") != gaitset_digest(model.gait_names, gaitset.cycles):
+        raise InputError(f"model {model_path} was not trained on {data_path}; pass --data with its gait set")
+    started = time.monotonic()
+    result = train(model.gait_names, gaitset.cycles, gaitset.fps, config)
+    seconds = time.monotonic() - started
+    return {"seconds": seconds, "target_s": TRAINING_TARGET_S, "of_target": seconds / TRAINING_TARGET_S,
+            "epochs": len(result.history), "targets_met": result.targets_met, "threads": config.threads,
+            "same_weights": all(np.array_equal(getattr(result.model, name), getattr(model, name))
+                                for name in WEIGHT_NAMES)}
+
+
+def format_training(results: dict) -> str:
+    """The training benchmark as two lines."""
+    machine, run = results["machine"], results["training"]
+    met = "every evaluation check passed" if run["targets_met"] else "no checkpoint passed every check"
+    same = "the same weights as the model file" if run["same_weights"] else "weights that differ from the model file"
+    return "\n".join([
+        f"machine: {machine['cpus']} CPUs, load {machine['load_1min']:.2f}",
+        f"training from scratch, {run['threads']} torch thread(s): {run['seconds']:.1f} s, {run['epochs']} epochs, "
+        f"{met} -> {run['of_target']:.0%} of the {run['target_s'] / 60:.0f}-minute target; {same}",
+    ])
 
 
 def format_bench(results: dict) -> str:

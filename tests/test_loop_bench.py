@@ -29,3 +29,70 @@ def test_bench_parts_measure_and_report(model):
     assert f"numpy is {step['torch_over_numpy']:.1f}x faster" in report
     assert "over 8 real-time ticks of run --mock, in 1 rounds" in report
     assert "1.01x the floor, 82% of a tick" in report
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A tiny model trained by train_file, and its gait set."""
+    from dataclasses import replace
+
+    from test_train import NAMES, TINY, tiny_cycles
+
+    from bmpuppet.gaitset import GaitSet, save_gaitset
+    from bmpuppet.train import train_file
+
+    folder = tmp_path_factory.mktemp("trained")
+    save_gaitset(GaitSet(NAMES, 24.0, tiny_cycles()), folder / "set.npz", overwrite=False)
+    train_file(folder / "set.npz", folder / "m.npz", replace(TINY, max_epochs=20, filter_epochs=20), overwrite=False)
+    return folder / "m.npz", folder / "set.npz"
+
+
+def test_training_bench_repeats_the_recorded_configuration_and_says_so(trained, capsys):
+    from bmpuppet.cli import main
+
+    model, data = trained
+    assert main(["bench", "--training", "--model", str(model), "--data", str(data)]) == 0
+    report = capsys.readouterr().out
+    assert "20 epochs" in report and "of the 10-minute target; the same weights as the model file" in report
+
+
+def test_training_bench_tells_when_the_weights_differ(trained, tmp_path):
+    from dataclasses import replace
+
+    from bmpuppet.bench import training
+    from bmpuppet.model import load_model, save_model
+
+    model, data = trained
+    original = load_model(model)
+    other_seed = {**original.metadata, "config": {**original.metadata["config"], "seed": 1}}
+    save_model(replace(original, metadata=other_seed), tmp_path / "seed1.npz", overwrite=False)
+    result = training(tmp_path / "seed1.npz", data)
+    assert not result["same_weights"] and result["epochs"] == 20 and result["seconds"] > 0
+
+
+@pytest.mark.parametrize("metadata, words", [({}, "records no training configuration"),
+                                             ({"config": {"hiden": 3}}, "options this version does not have")])
+def test_training_bench_refuses_a_model_it_cannot_repeat_in_one_line(trained, tmp_path, capsys, metadata, words):
+    from dataclasses import replace
+
+    from bmpuppet.cli import main
+    from bmpuppet.model import load_model, save_model
+
+    model, data = trained
+    save_model(replace(load_model(model), metadata=metadata), tmp_path / "m.npz", overwrite=False)
+    assert main(["bench", "--training", "--model", str(tmp_path / "m.npz"), "--data", str(data)]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+
+
+def test_training_bench_refuses_another_gait_set(trained, tmp_path, capsys):
+    from test_train import NAMES, tiny_cycles
+
+    from bmpuppet.cli import main
+    from bmpuppet.gaitset import GaitSet, save_gaitset
+
+    model, _ = trained
+    cycles = {name: cycle + 0.01 for name, cycle in tiny_cycles().items()}
+    save_gaitset(GaitSet(NAMES, 24.0, cycles), tmp_path / "other.npz", overwrite=False)
+    assert main(["bench", "--training", "--model", str(model), "--data", str(tmp_path / "other.npz")]) == 2
+    assert "was not trained on" in capsys.readouterr().err

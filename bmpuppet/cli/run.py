@@ -15,7 +15,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, TextIO
 
-from bmpuppet.assets import DEFAULT_MODEL, EXAMPLE_CALIBRATION
+from bmpuppet.assets import DEFAULT_GAITSET, DEFAULT_MODEL, EXAMPLE_CALIBRATION
 
 if TYPE_CHECKING:
     from bmpuppet.keyboard import LineCommands, NoCommands, TerminalKeys
@@ -62,6 +62,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="model to time (default: the shipped one)")
     bench.add_argument("--calibration", type=Path, default=EXAMPLE_CALIBRATION)
     bench.add_argument("--ticks", type=int, default=2000, help="real-time ticks for the lateness part (default 2000)")
+    bench.add_argument("--training", action="store_true",
+                       help="instead, train the model again from scratch with the configuration it records "
+                            "(minutes) and time it against the 10-minute target")
+    bench.add_argument("--data", type=Path, default=DEFAULT_GAITSET, metavar="SET.npz",
+                       help="with --training: the gait set the model was trained on (default: the shipped one)")
     bench.add_argument("--json", action="store_true", help="print the results as JSON")
     bench.set_defaults(handler=bench_command)
 
@@ -232,7 +237,11 @@ def replay_command(args: argparse.Namespace) -> int:
 def bench_command(args: argparse.Namespace) -> int:
     import json
 
-    from bmpuppet.bench import format_bench, run_bench
+    from bmpuppet.bench import format_bench, format_training, machine, run_bench, training
+    if args.training:
+        results = {"machine": machine(), "training": training(args.model, args.data)}
+        print(json.dumps(results, indent=2) if args.json else format_training(results))
+        return 0
     results = run_bench(args.model, args.calibration, realtime_ticks=args.ticks)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
     return 0
