@@ -167,6 +167,7 @@ def training(model_path: Path, data_path: Path) -> dict:
     seconds = time.monotonic() - started
     return {"seconds": seconds, "target_s": TRAINING_TARGET_S, "of_target": seconds / TRAINING_TARGET_S,
             "epochs": len(result.history), "targets_met": result.targets_met, "threads": config.threads,
+            "interrupted": result.interrupted,
             "same_weights": all(np.array_equal(getattr(result.model, name), getattr(model, name))
                                 for name in WEIGHT_NAMES)}
 
@@ -175,6 +176,8 @@ def format_training(results: dict) -> str:
     """The training benchmark as two lines."""
     machine, run = results["machine"], results["training"]
     met = "every evaluation check passed" if run["targets_met"] else "no checkpoint passed every check"
+    if run["interrupted"]:
+        met = f"interrupted by Ctrl-C, {met} so far"
     same = "the same weights as the model file" if run["same_weights"] else "weights that differ from the model file"
     return "\n".join([
         f"machine: {machine['cpus']} CPUs, load {machine['load_1min']:.2f}",

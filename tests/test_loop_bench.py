@@ -96,3 +96,13 @@ def test_training_bench_refuses_another_gait_set(trained, tmp_path, capsys):
     save_gaitset(GaitSet(NAMES, 24.0, cycles), tmp_path / "other.npz", overwrite=False)
     assert main(["bench", "--training", "--model", str(model), "--data", str(tmp_path / "other.npz")]) == 2
     assert "was not trained on" in capsys.readouterr().err
+
+
+def test_training_report_says_when_ctrl_c_cut_the_training_short():
+    from bmpuppet.bench import format_training
+
+    run = {"seconds": 12.3, "target_s": 600.0, "of_target": 0.0205, "epochs": 40, "targets_met": False,
+           "threads": 1, "interrupted": True, "same_weights": False}
+    report = format_training({"machine": {"cpus": 2, "load_1min": 0.1}, "training": run})
+    assert "12.3 s, 40 epochs, interrupted by Ctrl-C, no checkpoint passed every check so far" in report
+    assert "2% of the 10-minute target; weights that differ from the model file" in report
