@@ -48,6 +48,7 @@ class Oscillator:
         self._centre = model.lo + self._half_span
         hidden, coords = model.hidden, model.w_out.shape[0]
         self._h = np.zeros(hidden)
+        self._pre = np.zeros(hidden)
         self._drive = np.zeros(hidden)
         self._units = np.zeros((MAX_FILTER_PASSES + 1, coords))
         self._filter_h = np.zeros(model.filter_hidden)
@@ -110,12 +111,11 @@ class Oscillator:
 
     def _advance(self, passes: int) -> np.ndarray:
         """One generator step and `passes` filter passes, in [-1, 1] units (internal buffer)."""
-        h = self._h
-        np.dot(self._w_context, h, out=h)
-        h += self._drive
-        np.tanh(h, out=h)
+        np.dot(self._w_context, self._h, out=self._pre)  # into its own buffer: out= must not alias an input
+        self._pre += self._drive
+        np.tanh(self._pre, out=self._h)
         units = self._units
-        np.dot(self._w_out, h, out=units[0])
+        np.dot(self._w_out, self._h, out=units[0])
         units[0] += self._b_out
         np.tanh(units[0], out=units[0])
         for i in range(passes):
