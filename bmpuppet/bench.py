@@ -147,11 +147,10 @@ def training(model_path: Path, data_path: Path) -> dict:
     import numpy as np
 
     from bmpuppet.errors import InputError
-    from bmpuppet.gaitset import load_gaitset
-    from bmpuppet.model import WEIGHT_NAMES, load_model
-    from bmpuppet.train import TrainConfig, gaitset_digest, train
+    from bmpuppet.model import WEIGHT_NAMES
+    from bmpuppet.train import TrainConfig, load_model_and_gaitset, train
 
-    model = load_model(model_path)
+    model, gaitset = load_model_and_gaitset(model_path, data_path)
     recorded = model.metadata.get("config")
     if not isinstance(recorded, dict):
         raise InputError(f"{model_path} records no training configuration to repeat")
@@ -159,9 +158,6 @@ def training(model_path: Path, data_path: Path) -> dict:
         config = TrainConfig(**recorded)
     except TypeError:
         raise InputError(f"{model_path} was trained with options this version does not have") from None
-    gaitset = load_gaitset(data_path)
-    if model.metadata.get("gaitset_sha256") != gaitset_digest(model.gait_names, gaitset.cycles):
-        raise InputError(f"model {model_path} was not trained on {data_path}; pass --data with its gait set")
     started = time.monotonic()
     result = train(model.gait_names, gaitset.cycles, gaitset.fps, config)
     seconds = time.monotonic() - started

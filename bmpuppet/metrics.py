@@ -35,9 +35,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bmpuppet.cycles import frame_steps
-from bmpuppet.errors import InputError
 from bmpuppet.markers import BONES, INDEX
-from bmpuppet.model import Model, load_model
+from bmpuppet.model import Model
 from bmpuppet.oscillator import Oscillator
 
 GRACE = 24
@@ -246,8 +245,8 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
         early, hidden = osc.run_batch(osc.state, GRACE + FIT_CYCLES * length)
         _, hidden = osc.run_batch(hidden, stability_frames - len(early) - 4 * length, filter_passes=0)
         late, _ = osc.run_batch(hidden, 4 * length)
-        early, late = early[:, 0], late[:, 0]
-        fit_mse, _ = best_phase(early[GRACE:, 0], cycle)
+        late = late[:, 0]  # the one run: (frames, raw / once / twice, 30)
+        fit_mse, _ = best_phase(early[GRACE:, 0, 0], cycle)
         period, period_error = oscillation_period(late[:, 0], 3 * length)
         stability_mse, _ = best_phase(late[-length:, 0], cycle)
         steady[name] = late[-length:, 0]
@@ -323,16 +322,7 @@ def _smoothness(osc: Oscillator, model: Model, source: str, target: str, source_
 
 def evaluate_file(model_path: str | os.PathLike, data_path: str | os.PathLike) -> Evaluation:
     """Evaluate a model file against the gait-set file it was trained on (checked by SHA-256)."""
-    from bmpuppet.gaitset import load_gaitset
-    from bmpuppet.train import gaitset_digest
+    from bmpuppet.train import load_model_and_gaitset
 
-    model = load_model(model_path)
-    gaitset = load_gaitset(data_path)
-    missing = [name for name in model.gait_names if name not in gaitset.cycles]
-    if missing:
-        raise InputError(f"gait set {data_path} lacks the model's gaits {', '.join(missing)}")
-    trained_on = model.metadata.get("gaitset_sha256")
-    if trained_on is not None and trained_on != gaitset_digest(model.gait_names, gaitset.cycles):
-        raise InputError(f"model {model_path} was trained on other cycles than those in {data_path}; "
-                         "pass --data with the gait set it was trained on")
+    model, gaitset = load_model_and_gaitset(model_path, data_path)
     return evaluate(model, gaitset.cycles)

@@ -22,11 +22,15 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bmpuppet.errors import InputError, OverwriteError
 from bmpuppet.model import Model, coordinate_range, save_model
+
+if TYPE_CHECKING:
+    from bmpuppet.gaitset import GaitSet
 
 
 FILTER_SEED_OFFSET = 7919  # the filter draws its noise from its own stream, apart from the generator's
@@ -120,6 +124,24 @@ def gaitset_digest(names: Sequence[str], cycles: Mapping[str, np.ndarray]) -> st
         digest.update(str(frames.shape).encode())
         digest.update(frames.tobytes())
     return digest.hexdigest()
+
+
+def load_model_and_gaitset(model_path: str | os.PathLike, data_path: str | os.PathLike) -> tuple[Model, GaitSet]:
+    """A model file and the gait-set file it was trained on, refused unless the set holds the
+    model's gaits and, where the model records it, the very cycles it learned (SHA-256)."""
+    from bmpuppet.gaitset import load_gaitset
+    from bmpuppet.model import load_model
+
+    model = load_model(model_path)
+    gaitset = load_gaitset(data_path)
+    missing = [name for name in model.gait_names if name not in gaitset.cycles]
+    if missing:
+        raise InputError(f"gait set {data_path} lacks the model's gaits {', '.join(missing)}")
+    trained_on = model.metadata.get("gaitset_sha256")
+    if trained_on is not None and trained_on != gaitset_digest(model.gait_names, gaitset.cycles):
+        raise InputError(f"model {model_path} was trained on other cycles than those in {data_path}; "
+                         "pass --data with the gait set it was trained on")
+    return model, gaitset
 
 
 def _seed_everything(seed: int, threads: int):

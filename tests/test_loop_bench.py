@@ -95,7 +95,7 @@ def test_training_bench_refuses_another_gait_set(trained, tmp_path, capsys):
     cycles = {name: cycle + 0.01 for name, cycle in tiny_cycles().items()}
     save_gaitset(GaitSet(NAMES, 24.0, cycles), tmp_path / "other.npz", overwrite=False)
     assert main(["bench", "--training", "--model", str(model), "--data", str(tmp_path / "other.npz")]) == 2
-    assert "was not trained on" in capsys.readouterr().err
+    assert "was trained on other cycles" in capsys.readouterr().err
 
 
 def test_training_report_says_when_ctrl_c_cut_the_training_short():

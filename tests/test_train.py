@@ -9,7 +9,7 @@ import torch
 from bmpuppet.errors import OverwriteError
 from bmpuppet.gaitset import GaitSet, save_gaitset
 from bmpuppet.markers import BONES, INDEX
-from bmpuppet.metrics import best_phase, run_units
+from bmpuppet.metrics import LEG_BONES, best_phase, run_units
 from bmpuppet.model import load_model
 from bmpuppet.oscillator import Oscillator
 from bmpuppet.train import TrainConfig, gaitset_digest, loss_curve_path, train, train_file
@@ -36,6 +36,12 @@ TINY = TrainConfig(hidden=32, filter_hidden=8, first_goal=0.05, goal=0.01, attra
                    attractor_learning_rate=5e-3, final_learning_rate=2e-3, max_epochs=600,
                    move_weight=0.0, bone_weight=0.0, smooth_weight=0.0, polish_epochs=0, check_every=0,
                    filter_epochs=300, filter_bone_weight=0.0, threads=1)
+
+
+def filter_pass(model, frames):
+    """One pass of a model's transition filter over frames (N, 30) in [-1, 1] units."""
+    hidden = np.tanh(frames @ model.f_w_in.T + model.f_b_in)
+    return np.tanh(hidden @ model.f_w_out.T + model.f_b_out)
 
 
 def test_same_seed_same_model_and_other_seed_another():
@@ -83,12 +89,9 @@ def test_denoising_filter_pulls_noisy_frames_back_more_than_a_plain_one():
     frames = np.concatenate([plain.to_units(c) for c in cycles.values()])
     perturbed = frames + np.random.default_rng(0).normal(0, 0.15, frames.shape)
 
-    def filtered(model, x):
-        return np.tanh(model.f_w_out @ np.tanh(model.f_w_in @ x.T + model.f_b_in[:, None]) + model.f_b_out[:, None]).T
-
-    assert ((filtered(plain, frames) - frames) ** 2).mean() < 0.01
-    error_plain = ((filtered(plain, perturbed) - frames) ** 2).mean()
-    error_noisy = ((filtered(noisy, perturbed) - frames) ** 2).mean()
+    assert ((filter_pass(plain, frames) - frames) ** 2).mean() < 0.01
+    error_plain = ((filter_pass(plain, perturbed) - frames) ** 2).mean()
+    error_noisy = ((filter_pass(noisy, perturbed) - frames) ** 2).mean()
     assert error_noisy < 0.8 * error_plain < 0.8 * ((perturbed - frames) ** 2).mean()
 
 
@@ -117,16 +120,11 @@ def test_filter_bone_weight_keeps_the_legs_of_filtered_noisy_frames_at_length():
     def legs(units):
         markers = plain.to_metres(units)
         return np.stack([np.linalg.norm(markers[:, INDEX[a]] - markers[:, INDEX[b]], axis=-1)
-                         for a, b in (BONES[name] for name in ("thigh_r", "shank_r", "thigh_l", "shank_l"))], axis=1)
+                         for a, b in (BONES[name] for name in LEG_BONES)], axis=1)
 
-    def twice(model, x):
-        for _ in range(2):
-            x = np.tanh(model.f_w_out @ np.tanh(model.f_w_in @ x.T + model.f_b_in[:, None]) + model.f_b_out[:, None]).T
-        return x
-
-    stretch = {name: np.abs(legs(twice(model, perturbed)) / legs(frames) - 1.0).mean()
-               for name, model in (("plain", plain), ("weighted", weighted))}
-    error = {name: ((twice(model, perturbed) - frames) ** 2).mean() for name, model in (("plain", plain), ("weighted", weighted))}
+    twice = {name: filter_pass(model, filter_pass(model, perturbed)) for name, model in (("plain", plain), ("weighted", weighted))}
+    stretch = {name: np.abs(legs(output) / legs(frames) - 1.0).mean() for name, output in twice.items()}
+    error = {name: ((output - frames) ** 2).mean() for name, output in twice.items()}
     assert stretch["weighted"] < 0.5 * stretch["plain"]
     assert error["weighted"] < 1.2 * error["plain"]
 
