@@ -57,6 +57,16 @@ def test_same_seed_same_model_and_other_seed_another():
     assert not np.array_equal(first.w_context, other.w_context)
 
 
+def test_a_generator_stuck_before_the_first_goal_is_drawn_afresh_from_its_own_seed():
+    stuck = replace(TINY, first_goal=1e-6, goal=5e-7, max_epochs=12, restart_epochs=5, filter_epochs=20)
+    restarted = train(NAMES, tiny_cycles(), 24.0, stuck).model
+    again = train(NAMES, tiny_cycles(), 24.0, stuck).model
+    kept = train(NAMES, tiny_cycles(), 24.0, replace(stuck, restart_epochs=0)).model
+    assert (restarted.metadata["restarts"], kept.metadata["restarts"]) == (2, 0)
+    np.testing.assert_array_equal(restarted.w_context, again.w_context)
+    assert not np.array_equal(restarted.w_context, kept.w_context)
+
+
 def test_a_tiny_set_is_learned_to_its_goal_as_oscillations():
     result = train(NAMES, tiny_cycles(), 24.0, TINY)
     assert result.reached_goal

@@ -16,6 +16,7 @@ DEFAULTS_NOTE = "the README gives the exact command of the shipped model"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `train` and `evaluate`."""
+    from bmpuppet.network.evaluation import SETTLE_LIMIT
     from bmpuppet.network.training.config import TrainConfig
     from bmpuppet.network.training.seeds import default_jobs
 
@@ -51,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--worst-weight", type=float, default=d.worst_weight,
                        help="near the final goal, extra weight of the worst run started from another gait's state "
                             f"(default {d.worst_weight:g})")
+    train.add_argument("--settle-weight", type=float, default=d.settle_weight,
+                       help="extra cost of the frames of a run from another gait's state still off the gait's "
+                            f"cycle after {SETTLE_LIMIT} frames; 0 = none (default {d.settle_weight:g})")
     train.add_argument("--reweigh", action="store_true",
                        help="near the final goal, double the weight of switches that failed the last check")
     train.add_argument("--filter-noise", type=float, default=d.filter_noise,
@@ -99,7 +103,7 @@ def run_train(args: argparse.Namespace) -> int:
     config = replace(TrainConfig(), hidden=args.hidden, filter_hidden=args.filter_hidden, goal=args.goal,
                      seed=args.seed, threads=args.threads, max_seconds=args.max_seconds,
                      max_epochs=args.max_epochs, polish_epochs=args.polish_epochs,
-                     worst_weight=args.worst_weight, reweigh_switches=args.reweigh,
+                     worst_weight=args.worst_weight, settle_weight=args.settle_weight, reweigh_switches=args.reweigh,
                      filter_noise=args.filter_noise, filter_bone_weight=args.filter_bone_weight,
                      blend_runs=args.blend_runs)
     bars: dict[int, tqdm] = {}

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from bmpuppet.errors import InputError
 from bmpuppet.motion.cycles import frame_steps
 from bmpuppet.network.blend_evaluation import BlendEvaluation, evaluate_blends
 from bmpuppet.network.filter_evaluation import PhaseFilterEvaluation, evaluate_phases
@@ -223,6 +224,25 @@ def _warm_states(osc: Oscillator, gait: str, cycle_frames: int) -> list[tuple[np
     return [(osc.step_units(), osc.state) for _ in range(cycle_frames)]
 
 
+def _gait_runs(osc: Oscillator, hidden_size: int, lengths: list[int], stability_frames: int
+               ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per gait, from rest under its own label: the first GRACE + FIT_CYCLES cycles and the last
+    4 cycles of a stability_frames run, each (frames, raw / once / twice, 30). Every gait runs
+    side by side in one batch: one matrix product a frame instead of one a gait, which is most of
+    a checkpoint's evaluation in training."""
+    early_frames = GRACE + FIT_CYCLES * max(lengths)
+    late_frames = 4 * max(lengths)
+    if stability_frames < early_frames + late_frames:
+        raise InputError(f"a stability run of {stability_frames} frames is too short for these cycles")
+    labels = np.eye(len(lengths))
+    start = np.zeros((len(lengths), hidden_size))
+    early, hidden = osc.run_batch(start, early_frames, labels=labels)
+    _, hidden = osc.run_batch(hidden, stability_frames - early_frames - late_frames, filter_passes=0, labels=labels)
+    late, _ = osc.run_batch(hidden, late_frames, labels=labels)
+    return [(early[:GRACE + FIT_CYCLES * length, g], late[late_frames - 4 * length:, g])
+            for g, length in enumerate(lengths)]
+
+
 def settle_frames(raw: np.ndarray, cycle: np.ndarray) -> int | None:
     """Frame from which raw (N, 30) stays within SETTLE_TOLERANCE of the cycle; None if never."""
     tail = 2 * len(cycle)
@@ -244,16 +264,11 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
     units = {name: model.to_units(cycles[name]) for name in names}
     osc = Oscillator(model)
     gaits, steady = [], {}
-    for name in names:
+    runs = _gait_runs(osc, model.hidden, [len(units[name]) for name in names], stability_frames)
+    for name, (early, late) in zip(names, runs):
         cycle = units[name]
         length = len(cycle)
-        osc.reset()
-        osc.set_gait(name)
-        early, hidden = osc.run_batch(osc.state, GRACE + FIT_CYCLES * length)
-        _, hidden = osc.run_batch(hidden, stability_frames - len(early) - 4 * length, filter_passes=0)
-        late, _ = osc.run_batch(hidden, 4 * length)
-        late = late[:, 0]  # the one run: (frames, raw / once / twice, 30)
-        fit_mse, _ = best_phase(early[GRACE:, 0, 0], cycle)
+        fit_mse, _ = best_phase(early[GRACE:, 0], cycle)
         period, period_error = oscillation_period(late[:, 0], 3 * length)
         stability_mse, _ = best_phase(late[-length:, 0], cycle)
         steady[name] = late[-length:, 0]
@@ -264,14 +279,11 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
             filter_mse_twice=float(((late[:, 2] - late[:, 0]) ** 2).mean()),
         ))
     warm = {name: _warm_states(osc, name, len(units[name])) for name in names}
-    switches, smoothness = [], []
-    for source in names:
-        for target in names:
-            if target == source:
-                continue
-            switches.append(_switch_report(osc, model, source, target, warm[source], steady[target],
-                                           np.asarray(cycles[target], dtype=np.float64)))
-            smoothness.append(_smoothness(osc, model, source, target, len(units[source])))
+    pairs = [(source, target) for source in names for target in names if target != source]
+    switches = [_switch_report(model, source, target, warm[source], outputs, steady[target],
+                               np.asarray(cycles[target], dtype=np.float64))
+                for (source, target), outputs in zip(pairs, _switch_runs(osc, pairs, warm))]
+    smoothness = [_smoothness(osc, model, source, target, len(units[source])) for source, target in pairs]
     phases = evaluate_phases(osc, model, warm)
     step_us = 1e6 * step_median_seconds(model) if timed else float("nan")
     return Evaluation(gaits, switches, smoothness, step_median_us=step_us, phases=phases,
@@ -289,13 +301,22 @@ def step_median_seconds(model: Model, frames: int = TIMED_FRAMES) -> float:
     return float(np.median(times))
 
 
-def _switch_report(osc: Oscillator, model: Model, source: str, target: str,
-                   states: list[tuple[np.ndarray, np.ndarray]], cycle: np.ndarray,
-                   cycle_metres: np.ndarray) -> SwitchReport:
+def _switch_runs(osc: Oscillator, pairs: list[tuple[str, str]], warm: dict[str, list]) -> list[np.ndarray]:
+    """Per (source, target): SETTLE_RUN frames (frames, runs, raw / once / twice, 30) under the
+    target's label from every warm state of the source, every switch in one batch."""
+    names = osc.gait_names
+    states = np.concatenate([np.array([state for _, state in warm[source]]) for source, _ in pairs])
+    labels = np.concatenate([np.tile(np.eye(len(names))[names.index(target)], (len(warm[source]), 1))
+                             for source, target in pairs])
+    outputs, _ = osc.run_batch(states, SETTLE_RUN, labels=labels)
+    bounds = np.cumsum([0] + [len(warm[source]) for source, _ in pairs])
+    return [outputs[:, start:end] for start, end in zip(bounds[:-1], bounds[1:])]
+
+
+def _switch_report(model: Model, source: str, target: str, states: list[tuple[np.ndarray, np.ndarray]],
+                   outputs: np.ndarray, cycle: np.ndarray, cycle_metres: np.ndarray) -> SwitchReport:
     reference = bone_lengths(cycle_metres).mean(axis=0)
     shown = np.array([units[2] for units, _ in states])
-    osc.set_gait(target)
-    outputs, _ = osc.run_batch(np.array([state for _, state in states]), SETTLE_RUN)
     settle = [settle_frames(outputs[:, run, 0], cycle) for run in range(len(states))]
     markers = model.to_metres(np.concatenate([shown[None], outputs[:, :, 2]]))
     bone_error = float(np.abs(bone_lengths(markers) / reference - 1.0).max())

@@ -33,10 +33,13 @@ class TrainConfig:
     steady_runs: bool = True
     own_cycle_weight: float = 1.0
     worst_weight: float = 0.0
+    settle_weight: float = 0.0
+    settle_margin: float = 0.001
     reweigh_switches: bool = False
     start_noise: float = 0.3
     met_weight: float = 0.2
     max_epochs: int = 4500
+    restart_epochs: int = 1000
     max_seconds: float | None = None
     polish_epochs: int = 1500
     check_every: int = 50
@@ -78,6 +81,8 @@ class TrainConfig:
             raise InputError("blend runs, blend epochs and the blend stage's weights must be >= 0")
         if self.filter_noise < 0 or self.filter_bone_weight < 0:
             raise InputError("filter noise and filter bone weight must be >= 0")
+        if self.restart_epochs < 0:
+            raise InputError("restart epochs must be >= 0 (0: never draw the generator afresh)")
         if self.smooth_frames < 1:
             raise InputError("smooth frames must be at least 1")
 

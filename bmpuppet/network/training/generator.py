@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from bmpuppet.network.evaluation import SETTLE_LIMIT
 from bmpuppet.network.training.blends import BlendRuns
 from bmpuppet.network.training.body import BodyLimits, phase_candidates
 from bmpuppet.network.training.config import TrainConfig
@@ -140,9 +141,8 @@ class GeneratorTrainer:
                 if part == "steady":
                     new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
                     new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
-                elif part != "rest" and config.own_cycle_weight and self.steady_cycles is not None:
-                    scored = outputs[offset:offset + n, config.grace:]
-                    total = total + config.own_cycle_weight * self._own_cycle_error(g, scored)
+                elif part != "rest" and self.steady_cycles is not None:
+                    total = total + self._own_cycle_cost(g, part, outputs[offset:offset + n, config.grace:])
                 if part != "noise":
                     worst[name] = max(worst[name], float(losses.max().detach()))
                 boost = self.switch_weights.get((name, part), 1.0)
@@ -160,12 +160,24 @@ class GeneratorTrainer:
         self.steady_cycles = new_steady_cycles or None
         return mse, worst, float(total.detach())
 
-    def _own_cycle_error(self, g: int, scored):
+    def _own_cycle_cost(self, g: int, part: str, scored):
         """How far the scored frames of runs from other states lie from the cycle that the gait's
-        own long free run follows (MSE at the best phase): one attractor per gait, not several."""
+        own long free run follows (MSE at the best phase): one attractor per gait, not several.
+
+        A switch from another gait (part "from:...") also pays, with settle_weight, for each of
+        its frames from the evaluation's settle limit on that is still further than settle_margin
+        from that cycle: a run that drifts slowly onto a nearby cycle keeps most frames close,
+        so the mean barely sees it, while `evaluate` finds it unsettled hundreds of frames later.
+        """
         from bmpuppet.network.nets import best_phase_frame_errors
 
-        return best_phase_frame_errors(scored, phase_candidates(self.steady_cycles[g], scored.shape[1])).mean()
+        config = self.config
+        errors = best_phase_frame_errors(scored, phase_candidates(self.steady_cycles[g], scored.shape[1]))
+        cost = config.own_cycle_weight * errors.mean()
+        if part.startswith("from:") and config.settle_weight:
+            late = errors[:, max(0, SETTLE_LIMIT - config.grace):]
+            cost = cost + config.settle_weight * self.torch.relu(late - config.settle_margin).mean()
+        return cost
 
     def start_blending(self) -> None:
         """The blend stage: from now on every epoch also runs the blends and asks for smoothness

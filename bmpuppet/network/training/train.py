@@ -79,6 +79,9 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
            extra_metadata: Mapping[str, object] | None) -> TrainResult:
     """The training itself (see train).
 
+    A generator whose gaits have not all met the first goal after restart_epochs has lost a gait
+    to a fixed point (the others oscillate, that one stays flat) and is drawn afresh from the
+    seed's stream, so the result still depends on the seed alone; the epochs go on counting.
     Stops when a checkpoint passes every check of the evaluation, without a blend stage
     (blend_runs 0) when one passes every gait and switch check, at the end of the blend stage
     (blend_epochs after that), `polish_epochs` after every gait meets the final goal, at
@@ -106,7 +109,7 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
     result = TrainResult(model=None)  # type: ignore[arg-type]
     polish_left = config.polish_epochs
     blend_left, blend_stage_epoch, foundation_met = config.blend_epochs, None, False
-    epoch = 0
+    epoch = started_epoch = restarts = 0
     checked: tuple[float, dict | None, int | None] = (float("inf"), None, None)  # score, weights, epoch
     try:
         while epoch < config.max_epochs and (config.max_seconds is None
@@ -118,6 +121,9 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
             trainer.consider(mse, worst)
             if not result.reached_goal and trainer.tighten(mse):
                 result.reached_goal = True
+            if config.restart_epochs and trainer.goal >= config.first_goal and epoch - started_epoch >= config.restart_epochs:
+                trainer = GeneratorTrainer(names, targets, body, filt, config, rng)
+                started_epoch, restarts = epoch, restarts + 1
             if trainer.finishing and config.check_every and epoch % config.check_every == 0:
                 evaluation = _check(trainer.net, filt, names, cycles, fps, lo, hi, config)
                 report.check_score = evaluation.score()
@@ -156,6 +162,7 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
         "best_check_epoch": checked[2],
         "blend_stage_epoch": blend_stage_epoch,
         "rollbacks": trainer.rollbacks,
+        "restarts": restarts,
         "switch_weights": {f"{t}<-{p}": w for (t, p), w in trainer.switch_weights.items()},
         "seconds": round(generator_seconds, 1),
         "torch_version": torch.__version__,
