@@ -67,6 +67,36 @@ def test_a_generator_stuck_before_the_first_goal_is_drawn_afresh_from_its_own_se
     assert not np.array_equal(restarted.w_context, kept.w_context)
 
 
+def test_a_switch_still_off_its_cycle_after_the_settle_limit_pays_for_those_frames_only():
+    from bmpuppet.network.evaluation import SETTLE_LIMIT
+    from bmpuppet.network.model import coordinate_range
+    from bmpuppet.network.nets import TransitionFilter
+    from bmpuppet.network.training.body import BodyLimits
+    from bmpuppet.network.training.generator import GeneratorTrainer
+
+    config = replace(TINY, grace=24, scored_frames=60, settle_weight=4.0, settle_margin=0.001)
+    cycles = tiny_cycles()
+    lo, hi = coordinate_range(cycles[n] for n in NAMES)
+    targets = [2.0 * (cycles[n].reshape(len(cycles[n]), -1) - lo) / (hi - lo) - 1.0 for n in NAMES]
+    trainer = GeneratorTrainer(NAMES, targets, BodyLimits(list(cycles.values()), lo, hi, config),
+                               TransitionFilter(config.filter_hidden), config, torch.Generator().manual_seed(0))
+    trainer.steady_cycles = [torch.as_tensor(t, dtype=torch.float32) for t in targets]
+    cycle = torch.as_tensor(targets[0], dtype=torch.float32)
+    on_cycle = cycle[torch.arange(config.scored_frames) % len(cycle)][None]
+    late_off, early_off = on_cycle.clone(), on_cycle.clone()
+    settle_from = SETTLE_LIMIT - config.grace
+    late_off[:, settle_from:] += 0.1              # per-frame MSE 0.01 from the settle limit on
+    early_off[:, :settle_from] += 0.1             # the same, but only before it
+    cost = {name: float(trainer._own_cycle_cost(0, part, run))
+            for name, part, run in (("on", "from:fast", on_cycle), ("late", "from:fast", late_off),
+                                    ("late, own noise", "noise", late_off), ("early", "from:fast", early_off))}
+    assert cost["on"] == pytest.approx(0.0, abs=1e-6)  # float32: |y|^2 - 2 y.t + |t|^2
+    late_share = 1 - settle_from / config.scored_frames
+    assert cost["late, own noise"] == pytest.approx(0.01 * late_share, rel=1e-3)
+    assert cost["late"] == pytest.approx(0.01 * late_share + 4.0 * (0.01 - 0.001), rel=1e-3)
+    assert cost["early"] == pytest.approx(0.01 * (1 - late_share), rel=1e-3)
+
+
 def test_a_tiny_set_is_learned_to_its_goal_as_oscillations():
     result = train(NAMES, tiny_cycles(), 24.0, TINY)
     assert result.reached_goal

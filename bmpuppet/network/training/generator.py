@@ -174,9 +174,9 @@ class GeneratorTrainer:
         config = self.config
         errors = best_phase_frame_errors(scored, phase_candidates(self.steady_cycles[g], scored.shape[1]))
         cost = config.own_cycle_weight * errors.mean()
-        if part.startswith("from:") and config.settle_weight:
-            late = errors[:, max(0, SETTLE_LIMIT - config.grace):]
-            cost = cost + config.settle_weight * self.torch.relu(late - config.settle_margin).mean()
+        late = max(0, SETTLE_LIMIT - config.grace)
+        if part.startswith("from:") and config.settle_weight and late < errors.shape[1]:
+            cost = cost + config.settle_weight * self.torch.relu(errors[:, late:] - config.settle_margin).mean()
         return cost
 
     def start_blending(self) -> None:
