@@ -78,7 +78,7 @@ class TrainConfig:
             raise InputError("threads must be at least 1")
         if self.blend_runs < 0 or self.blend_epochs < 0 or min(
                 self.blend_bone_weight, self.blend_move_weight, self.blend_repeat_weight, self.switch_smooth_weight) < 0:
-            raise InputError("blend runs, blend epochs and the blend stage's weights must be >= 0")
+            raise InputError("blend runs, blend epochs, the blend stage's weights and the switch smoothing weight must be >= 0")
         if self.filter_noise < 0 or self.filter_bone_weight < 0:
             raise InputError("filter noise and filter bone weight must be >= 0")
         if self.restart_epochs < 0:

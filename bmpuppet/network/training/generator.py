@@ -122,7 +122,7 @@ class GeneratorTrainer:
                 filtered = self.filt(self.filt(frames)[0])[0]
                 total = total + self.body.penalty(frames, filtered, g)
                 switched = sum(len(states) for part, states in parts if part.startswith("from:"))
-                if self.blending and switched:
+                if self.finishing and switched:  # the filter smooths every switch phase, not one
                     total = total + self.body.switch_roughness(frames[:switched], filtered[:switched])
             new_cycle_states.append(hidden_states[offset, -self.lengths[g]:].detach())
             worst[name] = 0.0
@@ -138,14 +138,14 @@ class GeneratorTrainer:
                     mean = mean + config.worst_weight * losses.max()
                 if part == "rest":
                     mse[name] = value
+                boost = self.switch_weights.get((name, part), 1.0)
                 if part == "steady":
                     new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
                     new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
                 elif part != "rest" and self.steady_cycles is not None:
-                    total = total + self._own_cycle_cost(g, part, outputs[offset:offset + n, config.grace:])
+                    total = total + boost * self._own_cycle_cost(g, part, outputs[offset:offset + n, config.grace:])
                 if part != "noise":
                     worst[name] = max(worst[name], float(losses.max().detach()))
-                boost = self.switch_weights.get((name, part), 1.0)
                 met = 1.0 if self.blending else config.met_weight  # the blend stage must not buy blends with fit
                 total = total + boost * (1.0 if value > self.goal else met) * mean
                 offset += n
@@ -180,9 +180,8 @@ class GeneratorTrainer:
         return cost
 
     def start_blending(self) -> None:
-        """The blend stage: from now on every epoch also runs the blends and asks for smoothness
-        at every switch phase, at blend_learning_rate, with every gait's runs at full weight
-        even where they meet the goal."""
+        """The blend stage: from now on every epoch also runs the blends, at blend_learning_rate,
+        with every gait's runs at full weight even where they meet the goal."""
         self.blending = True
         for group in self.optimiser.param_groups:
             group["lr"] = self.config.blend_learning_rate
@@ -194,8 +193,9 @@ class GeneratorTrainer:
 
     @property
     def finishing(self) -> bool:
-        """True near the final goal, where the full evaluation picks the checkpoint (and the worst
-        switch runs weigh extra, with worst_weight)."""
+        """True near the final goal, where the full evaluation picks the checkpoint, every switch
+        phase pays for a filter that roughens it (switch_smooth_weight), and the worst switch
+        runs weigh extra (worst_weight)."""
         return self.attracting and self.goal <= self.config.finish_goal
 
     def consider(self, mse: Mapping[str, float], worst: Mapping[str, float]) -> None:
