@@ -67,7 +67,7 @@ def test_a_generator_stuck_before_the_first_goal_is_drawn_afresh_from_its_own_se
     assert not np.array_equal(restarted.w_context, kept.w_context)
 
 
-def test_a_switch_still_off_its_cycle_after_the_settle_limit_pays_for_those_frames_only():
+def test_a_failing_switch_still_off_its_cycle_after_the_settle_limit_pays_for_those_frames_only():
     from bmpuppet.network.evaluation import SETTLE_LIMIT
     from bmpuppet.network.model import coordinate_range
     from bmpuppet.network.nets import TransitionFilter
@@ -87,12 +87,12 @@ def test_a_switch_still_off_its_cycle_after_the_settle_limit_pays_for_those_fram
     settle_from = SETTLE_LIMIT - config.grace
     late_off[:, settle_from:] += 0.1              # per-frame MSE 0.01 from the settle limit on
     early_off[:, :settle_from] += 0.1             # the same, but only before it
-    cost = {name: float(trainer._own_cycle_cost(0, part, run))
-            for name, part, run in (("on", "from:fast", on_cycle), ("late", "from:fast", late_off),
-                                    ("late, own noise", "noise", late_off), ("early", "from:fast", early_off))}
+    cost = {name: float(trainer._own_cycle_cost(0, unsettled, run))
+            for name, unsettled, run in (("on", True, on_cycle), ("late", True, late_off),
+                                         ("late, settled last check", False, late_off), ("early", True, early_off))}
     assert cost["on"] == pytest.approx(0.0, abs=1e-6)  # float32: |y|^2 - 2 y.t + |t|^2
     late_share = 1 - settle_from / config.scored_frames
-    assert cost["late, own noise"] == pytest.approx(0.01 * late_share, rel=1e-3)
+    assert cost["late, settled last check"] == pytest.approx(0.01 * late_share, rel=1e-3)
     assert cost["late"] == pytest.approx(0.01 * late_share + 4.0 * (0.01 - 0.001), rel=1e-3)
     assert cost["early"] == pytest.approx(0.01 * (1 - late_share), rel=1e-3)
 

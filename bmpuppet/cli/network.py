@@ -53,10 +53,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="near the final goal, extra weight of the worst run started from another gait's state "
                             f"(default {d.worst_weight:g})")
     train.add_argument("--settle-weight", type=float, default=d.settle_weight,
-                       help="extra cost of the frames of a run from another gait's state still off the gait's "
-                            f"cycle after {SETTLE_LIMIT} frames; 0 = none (default {d.settle_weight:g})")
-    train.add_argument("--reweigh", action="store_true",
-                       help="near the final goal, double the weight of switches that failed the last check")
+                       help="near the final goal, extra cost of the frames of a switch that failed the last check "
+                            f"still off the target's cycle after {SETTLE_LIMIT} frames; 0 = none "
+                            f"(default {d.settle_weight:g})")
+    train.add_argument("--reweigh", action=argparse.BooleanOptionalAction, default=d.reweigh_switches,
+                       help="near the final goal, double the weight of switches that failed the last check "
+                            "(default: on)")
     train.add_argument("--filter-noise", type=float, default=d.filter_noise,
                        help=f"input noise of the denoising filter, [-1, 1] units; 0 = plain auto-associator "
                             f"(default {d.filter_noise})")

@@ -33,9 +33,9 @@ class TrainConfig:
     steady_runs: bool = True
     own_cycle_weight: float = 1.0
     worst_weight: float = 0.0
-    settle_weight: float = 0.0
+    settle_weight: float = 12.0
     settle_margin: float = 0.001
-    reweigh_switches: bool = False
+    reweigh_switches: bool = True
     start_noise: float = 0.3
     met_weight: float = 0.2
     max_epochs: int = 4500

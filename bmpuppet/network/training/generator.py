@@ -51,19 +51,23 @@ class GeneratorTrainer:
         self.best_optimiser = copy.deepcopy(self.optimiser.state_dict())
         self.rollbacks = 0
         self.switch_weights: dict[tuple[str, str], float] = {}
+        self.unsettled: set[tuple[str, str]] = set()  # (target, "from:<source>") failing the last check
         self.blends = BlendRuns(self.lengths, body, config, rng) if config.blend_runs and len(names) > 1 else None
         self.blending = False
 
-    def reweigh(self, evaluation) -> None:
-        """Double the weight of the runs into a gait from another gait whose switch failed the
-        last check (up to 8x), and let it fall back toward 1 once it passes."""
-        from bmpuppet.network.evaluation import SETTLE_LIMIT
-
+    def note_switches(self, evaluation) -> None:
+        """Remember which switches failed to settle in the last check: their runs pay the settle
+        cost (settle_weight); with reweigh_switches their weight also doubles (up to 8x) for
+        each failed check and falls back toward 1 once they pass."""
+        self.unsettled = set()
         for switch in evaluation.switches:
             key = (switch.target, f"from:{switch.source}")
             failed = switch.worst is None or switch.worst > SETTLE_LIMIT
-            weight = self.switch_weights.get(key, 1.0)
-            self.switch_weights[key] = min(8.0, 2.0 * weight) if failed else max(1.0, 0.5 * weight)
+            if failed:
+                self.unsettled.add(key)
+            if self.config.reweigh_switches:
+                weight = self.switch_weights.get(key, 1.0)
+                self.switch_weights[key] = min(8.0, 2.0 * weight) if failed else max(1.0, 0.5 * weight)
 
     def _starts(self):
         """Per gait: start states, each part named (rest, from:<other gait>, noise, steady)."""
@@ -143,7 +147,8 @@ class GeneratorTrainer:
                     new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
                     new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
                 elif part != "rest" and self.steady_cycles is not None:
-                    total = total + boost * self._own_cycle_cost(g, part, outputs[offset:offset + n, config.grace:])
+                    total = total + boost * self._own_cycle_cost(g, (name, part) in self.unsettled,
+                                                                 outputs[offset:offset + n, config.grace:])
                 if part != "noise":
                     worst[name] = max(worst[name], float(losses.max().detach()))
                 met = 1.0 if self.blending else config.met_weight  # the blend stage must not buy blends with fit
@@ -160,14 +165,15 @@ class GeneratorTrainer:
         self.steady_cycles = new_steady_cycles or None
         return mse, worst, float(total.detach())
 
-    def _own_cycle_cost(self, g: int, part: str, scored):
+    def _own_cycle_cost(self, g: int, unsettled: bool, scored):
         """How far the scored frames of runs from other states lie from the cycle that the gait's
         own long free run follows (MSE at the best phase): one attractor per gait, not several.
 
-        A switch from another gait (part "from:...") also pays, with settle_weight, for each of
-        its frames from the evaluation's settle limit on that is still further than settle_margin
-        from that cycle: a run that drifts slowly onto a nearby cycle keeps most frames close,
-        so the mean barely sees it, while `evaluate` finds it unsettled hundreds of frames later.
+        The runs of a switch that failed the last check (`unsettled`) also pay, with
+        settle_weight, for each of their frames from the evaluation's settle limit on that is
+        still further than settle_margin from that cycle: a run that drifts slowly onto a nearby
+        cycle keeps most frames close, so the mean barely sees it, while `evaluate` finds it
+        unsettled hundreds of frames later.
         """
         from bmpuppet.network.nets import best_phase_frame_errors
 
@@ -175,7 +181,7 @@ class GeneratorTrainer:
         errors = best_phase_frame_errors(scored, phase_candidates(self.steady_cycles[g], scored.shape[1]))
         cost = config.own_cycle_weight * errors.mean()
         late = max(0, SETTLE_LIMIT - config.grace)
-        if part.startswith("from:") and config.settle_weight and late < errors.shape[1]:
+        if unsettled and config.settle_weight and late < errors.shape[1]:
             cost = cost + config.settle_weight * self.torch.relu(errors[:, late:] - config.settle_margin).mean()
         return cost
 

@@ -127,8 +127,7 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
             if trainer.finishing and config.check_every and epoch % config.check_every == 0:
                 evaluation = _check(trainer.net, filt, names, cycles, fps, lo, hi, config)
                 report.check_score = evaluation.score()
-                if config.reweigh_switches:
-                    trainer.reweigh(evaluation)
+                trainer.note_switches(evaluation)
                 if report.check_score < checked[0]:
                     checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()), epoch)
                 foundation_met = evaluation.foundation_ratio() < 1.0

@@ -18,11 +18,11 @@ TRY = {
     "fit": MORE_SEEDS,
     "period": MORE_SEEDS,
     "stability": MORE_SEEDS,
-    "switches_settle": f"--reweigh (extra weight on the switches that fail), or {MORE_SEEDS}",
+    "switches_settle": f"a higher --settle-weight (extra cost of a failing switch's late frames), or {MORE_SEEDS}",
     "filter_smooths_switch": f"a higher --filter-noise, or {MORE_SEEDS}",
     "filter_keeps_gaits": "a larger --filter-hidden or a lower --filter-noise",
     "bones_keep_length": f"a higher --filter-bone-weight, or {MORE_SEEDS}",
-    "no_teleport": f"--reweigh, or {MORE_SEEDS}",
+    "no_teleport": MORE_SEEDS,
 }
 
 
