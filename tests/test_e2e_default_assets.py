@@ -36,16 +36,15 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
     assert model.metadata["gaitset_sha256"] == gaitset_digest(gaitset.names, gaitset.cycles)
 
 
-# The checks of issue 15 (blends, the filter at every switch phase) that the shipped model does
-# not meet yet; the README's results say by how much. Nothing else may fail.
-OPEN_CHECKS = {"filter_every_phase_median", "filter_every_phase_worst", "blends_settle",
-               "blend_bones_keep_length", "blend_no_teleport", "blend_period_between"}
+# The blend checks of issue 15, which the shipped model does not meet yet; the README's results
+# say by how much. Nothing else may fail (the filter at every switch phase passes).
+OPEN_CHECKS = {"blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between"}
 
 
 def test_shipped_model_meets_every_evaluation_target_but_the_open_ones(shipped):
     """The README's results, as a guard: fit, period, stability, every switch phase settling
     within 48 frames, the filter, bone lengths and moves, as `bmpuppet evaluate` checks them;
-    of the blend and every-phase filter checks, none fails that the README says passes."""
+    the filter at every switch phase; of the blend checks, none fails that the README says passes."""
     model, gaitset = shipped
     evaluation = evaluate(model, gaitset.cycles, timed=False)
     failing = {name for name, ok in evaluation.checks().items() if not ok}
