@@ -39,7 +39,7 @@ test: $(STAMP)
 assets: $(STAMP)
 	test -d $(MOCAP) || { echo "no mocap clips at $(MOCAP); pass MOCAP=/path/to/deepmimic" >&2; exit 2; }
 	$(BIN)/bmpuppet data build $(ASSETS)/gaits.yaml --mocap $(MOCAP) -o $(ASSETS)/gaits.npz --force
-	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 0 --jobs 1 --goal 0.0008 --force
+	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 0 --jobs 1 --goal 0.0008 --blend-runs 4 --force
 
 bench: $(STAMP)
 	$(BIN)/bmpuppet bench

@@ -36,9 +36,9 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
     assert model.metadata["gaitset_sha256"] == gaitset_digest(gaitset.names, gaitset.cycles)
 
 
-# The blend checks of issue 15, which the shipped model does not meet yet; the README's results
+# The blend check of issue 15 that the shipped model does not meet yet; the README's results
 # say by how much. Nothing else may fail (the filter at every switch phase passes).
-OPEN_CHECKS = {"blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between"}
+OPEN_CHECKS = {"blends_settle"}
 
 
 def test_shipped_model_meets_every_evaluation_target_but_the_open_ones(shipped):

@@ -67,7 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                             f"paper's plain reconstruction error (default {d.filter_bone_weight:g})")
     train.add_argument("--blend-runs", type=int, default=d.blend_runs,
                        help="runs per pair of gaits under mixtures of their labels in the blend stage, which "
-                            f"starts once the gaits and switches pass; 0 = no blend stage (default {d.blend_runs})")
+                            "starts at the first full evaluation near the final goal and lasts up to "
+                            f"{d.blend_epochs} epochs; 0 = no blend stage (default {d.blend_runs}; the "
+                            "shipped model uses 4)")
     train.add_argument("--force", action="store_true", help="replace the model file and its loss curve")
     train.set_defaults(handler=run_train)
 

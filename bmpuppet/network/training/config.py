@@ -58,8 +58,7 @@ class TrainConfig:
     filter_bone_weight: float = 10.0
     context_gain: float = 1.1
     blend_runs: int = 0
-    blend_epochs: int = 1000
-    blend_learning_rate: float = 1e-4
+    blend_epochs: int = 2500
     blend_bone_weight: float = 15.0
     blend_move_weight: float = 10.0
     blend_repeat_weight: float = 2.0

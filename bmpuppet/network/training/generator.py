@@ -186,11 +186,10 @@ class GeneratorTrainer:
         return cost
 
     def start_blending(self) -> None:
-        """The blend stage: from now on every epoch also runs the blends, at blend_learning_rate,
-        with every gait's runs at full weight even where they meet the goal."""
+        """The blend stage: from now on every epoch also runs the blends, with every gait's runs
+        at full weight even where they meet the goal, at the learning rate the goal has reached
+        (the gaits are fitted with the blends, not disturbed by them after they are fitted)."""
         self.blending = True
-        for group in self.optimiser.param_groups:
-            group["lr"] = self.config.blend_learning_rate
 
     @property
     def attracting(self) -> bool:

@@ -82,9 +82,10 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
     A generator whose gaits have not all met the first goal after restart_epochs has lost a gait
     to a fixed point (the others oscillate, that one stays flat) and is drawn afresh from the
     seed's stream, so the result still depends on the seed alone; the epochs go on counting.
+    With blend_runs, the blend stage starts at the first full evaluation (near the final goal).
     Stops when a checkpoint passes every check of the evaluation, without a blend stage
     (blend_runs 0) when one passes every gait and switch check, at the end of the blend stage
-    (blend_epochs after that), `polish_epochs` after every gait meets the final goal, at
+    (blend_epochs after its start), `polish_epochs` after every gait meets the final goal, at
     `max_epochs`, at `max_seconds` (which makes the result depend
     on the machine's speed), or on Ctrl-C; in every case the result holds the checkpoint with
     the best evaluation score, or without one the weights with the lowest worst-run error.
@@ -131,8 +132,8 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
                 if report.check_score < checked[0]:
                     checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()), epoch)
                 foundation_met = evaluation.foundation_ratio() < 1.0
-                if trainer.blends is not None and blend_stage_epoch is None and foundation_met:
-                    trainer.start_blending()
+                if trainer.blends is not None and blend_stage_epoch is None:
+                    trainer.start_blending()  # with the first full evaluation
                     blend_stage_epoch = epoch
             if on_epoch is not None:
                 on_epoch(report)
