@@ -1,5 +1,5 @@
-"""A training that passes no check says which checks failed, the gaits and switches behind
-them, what to try, and which gait is not sagittal."""
+"""A training that passes no check says which checks failed, the gaits, switches and blends
+behind them, what to try, and which gait is not sagittal."""
 
 from dataclasses import replace
 
@@ -43,6 +43,8 @@ def test_every_failed_check_names_its_gaits_and_what_to_try():
     failed = failures(evaluation)
     assert set(failed) == {name for name, ok in evaluation.checks().items() if not ok}
     assert {"fit", "stability"} <= set(failed)
+    assert all(failed.values()), {check: behind for check, behind in failed.items() if not behind}
+    assert any(check.startswith("blend") for check in failed)  # blends are named too, not only gaits
     assert all(part.split()[0] in NAMES for part in failed["fit"])
     lines = verdict_lines(evaluation, GaitSet(NAMES, 24.0, cycles), {"tried": [0, 1], "winner": 1})
     assert lines[0].startswith("no checkpoint passed every check (seeds 0, 1: kept seed 1)")

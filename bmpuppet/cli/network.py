@@ -99,8 +99,9 @@ def run_train(args: argparse.Namespace) -> int:
     require_training_extra("bmpuppet train")
     from tqdm import tqdm
 
-    from bmpuppet.network.training.seeds import describe_seeds
+    from bmpuppet.network.evaluation import FOUNDATION_RANK
     from bmpuppet.network.training.files import train_file
+    from bmpuppet.network.training.seeds import describe_seeds
     from bmpuppet.network.training.train import TrainConfig, loss_curve_path
     from bmpuppet.network.training.verdict import failure_report
 
@@ -127,8 +128,6 @@ def run_train(args: argparse.Namespace) -> int:
         for bar in bars.values():
             bar.close()
     meta = result.model.metadata
-    from bmpuppet.network.evaluation import FOUNDATION_RANK
-
     score = meta["best_check_score"]
     state = ("interrupted; kept the best model so far" if result.interrupted
              else "every evaluation target met" if result.targets_met

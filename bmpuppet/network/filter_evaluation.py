@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from bmpuppet.network.measures import frame_smoothness
 from bmpuppet.network.model import Model
 from bmpuppet.network.oscillator import Oscillator
 
@@ -78,7 +79,7 @@ def phase_ratios(osc: Oscillator, states: WarmStates, target: str) -> np.ndarray
     osc.set_gait(target)
     outputs, _ = osc.run_batch(np.array([state for _, state in states]), PHASE_WINDOW)
     frames = np.concatenate([shown[None], outputs])
-    peaks = np.abs(np.diff(frames, axis=0)).mean(axis=-1).max(axis=0)
+    peaks = frame_smoothness(frames.reshape(*frames.shape[:-1], -1, 2)).max(axis=0)
     return peaks[:, 2] / peaks[:, 0]
 
 

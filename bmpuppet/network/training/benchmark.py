@@ -54,12 +54,15 @@ def fresh_training(data_path: Path, jobs: int, config: TrainConfig) -> dict:
             "epochs": len(kept.result.history), "interrupted": kept.result.interrupted}
 
 
+def _outcome(run: dict) -> str:
+    met = "every evaluation check passed" if run["targets_met"] else "no checkpoint passed every check"
+    return f"interrupted by Ctrl-C, {met} so far" if run["interrupted"] else met
+
+
 def format_fresh(results: dict) -> str:
     """The fresh training benchmark: the machine, the wall time and one line per seed."""
     machine, run = results["machine"], results["fresh_training"]
-    met = "every evaluation check passed" if run["targets_met"] else "no checkpoint passed every check"
-    if run["interrupted"]:
-        met = f"interrupted by Ctrl-C, {met} so far"
+    met = _outcome(run)
     return "\n".join([
         f"machine: {machine['cpus']} CPUs, load {machine['load_1min']:.2f}",
         f"training {len(run['gaits'])} gaits ({', '.join(run['gaits'])}) from scratch, {run['jobs']} seed(s) side by "
@@ -72,9 +75,7 @@ def format_fresh(results: dict) -> str:
 def format_training(results: dict) -> str:
     """The training benchmark as two lines."""
     machine, run = results["machine"], results["training"]
-    met = "every evaluation check passed" if run["targets_met"] else "no checkpoint passed every check"
-    if run["interrupted"]:
-        met = f"interrupted by Ctrl-C, {met} so far"
+    met = _outcome(run)
     same = "the same weights as the model file" if run["same_weights"] else "weights that differ from the model file"
     return "\n".join([
         f"machine: {machine['cpus']} CPUs, load {machine['load_1min']:.2f}",

@@ -108,8 +108,7 @@ class GeneratorTrainer:
         sizes = [sum(len(states) for _, states in parts) for parts in groups]
         labels = torch.cat([torch.nn.functional.one_hot(torch.full((n,), g), len(self.names)).float()
                             for g, n in enumerate(sizes)])
-        blending = self.blending and self.cycle_states is not None
-        if blending:
+        if self.blending:
             blend_starts, blend_labels = self.blends.starts(self.cycle_states)
             starts, labels = torch.cat([starts, blend_starts]), torch.cat([labels, blend_labels])
         (outputs, hidden_states), _ = self.net(labels, self.steps, starts)
@@ -154,7 +153,7 @@ class GeneratorTrainer:
                 met = 1.0 if self.blending else config.met_weight  # the blend stage must not buy blends with fit
                 total = total + boost * (1.0 if value > self.goal else met) * mean
                 offset += n
-        if blending:
+        if self.blending:
             total = total + self.blends.penalty(shown[offset:], outputs[offset:], hidden_states[offset:], self.filt)
         self.optimiser.zero_grad()
         total.backward()

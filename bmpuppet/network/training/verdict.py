@@ -7,8 +7,10 @@ import os
 from collections.abc import Mapping
 
 from bmpuppet.motion.gaitset import GaitSet, load_gaitset, summarize
+from bmpuppet.network.blend_evaluation import REPEAT_TOLERANCE
 from bmpuppet.network.evaluation import (BONE_TOLERANCE, FILTER_DISTORTION_GOAL, FIT_GOAL, SETTLE_LIMIT,
                                          STABILITY_GOAL, Evaluation, evaluate)
+from bmpuppet.network.filter_evaluation import WORST_RATIO
 from bmpuppet.network.model import Model
 
 PLANAR_SPREAD = 0.05     # a thigh or shank that changes length more than this in 2D left the plane
@@ -23,6 +25,10 @@ TRY = {
     "filter_keeps_gaits": "a larger --filter-hidden or a lower --filter-noise",
     "bones_keep_length": f"a higher --filter-bone-weight, or {MORE_SEEDS}",
     "no_teleport": MORE_SEEDS,
+    "filter_every_phase_median": f"a higher --filter-noise, or {MORE_SEEDS}",
+    "filter_every_phase_worst": f"a higher --filter-noise, or {MORE_SEEDS}",
+    **{check: f"--blend-runs 4 (a blend stage: the default trains no blends), or {MORE_SEEDS}"
+       for check in ("blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between")},
 }
 
 
@@ -42,7 +48,8 @@ def _unsettled(evaluation: Evaluation) -> list[str]:
 
 
 def failures(evaluation: Evaluation) -> dict[str, list[str]]:
-    """Per failed check, the gaits or switches behind it with their numbers."""
+    """Per failed check, the gaits, switches or blends behind it with their numbers."""
+    phases, blends = evaluation.phases.switches, evaluation.blends
     limits = {
         "fit": _gaits_over(evaluation, lambda g: g.fit_mse, FIT_GOAL),
         "period": [f"{g.name} repeats every {g.period} frames, its cycle is {g.cycle_frames}"
@@ -59,6 +66,18 @@ def failures(evaluation: Evaluation) -> dict[str, list[str]]:
         "no_teleport": [f"{s.source} -> {s.target} moves {s.largest_move:.3f} m in a frame "
                         f"(limit {s.move_limit:.3f})" for s in evaluation.switches
                         if s.largest_move > s.move_limit],
+        "filter_every_phase_median": [f"{s.source} -> {s.target} median {s.median:.3f} (at most {min(1.0, s.steady_ratio):.3f})"
+                                      for s in phases if not (s.median < 1.0 and s.median <= s.steady_ratio)],
+        "filter_every_phase_worst": [f"{s.source} -> {s.target} worst phase {s.worst:.3f} (limit {WORST_RATIO})"
+                                     for s in phases if s.worst > WORST_RATIO],
+        "blends_settle": [f"{b.label} repeats at MSE {b.repeat_error:.1e} (limit {REPEAT_TOLERANCE:g})"
+                          for b in blends.blends if b.repeat_error > REPEAT_TOLERANCE],
+        "blend_bones_keep_length": [f"{b.label} legs off by {b.bone_error:.1%}"
+                                    for b in blends.blends if b.bone_error > BONE_TOLERANCE],
+        "blend_no_teleport": [f"{b.label} moves {b.largest_move:.3f} m in a frame (limit {b.move_limit:.3f})"
+                              for b in blends.blends if b.largest_move > b.move_limit],
+        "blend_period_between": [f"{b.label} repeats every {b.period} frames, not strictly between {low} and {high}"
+                                 for b, low, high in blends.between() if not low < b.period < high],
     }
     return {name: limits.get(name, []) for name, ok in evaluation.checks().items() if not ok}
 
