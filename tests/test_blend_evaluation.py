@@ -68,6 +68,13 @@ def test_each_blend_check_fails_on_its_own_measure_and_raises_the_score():
         assert failed == [check] and max(evaluation.ratios()) > 1
 
 
+def test_a_blend_that_comes_to_a_standstill_has_not_settled_into_a_cycle():
+    evaluation = made_evaluation(period=1, repeat_error=0.0)
+    assert not evaluation.blends[1].settled and evaluation.checks()["blends_settle"] is False
+    assert evaluation.series()[0][4] == [True, True, False, True, True]
+    assert evaluation.ratios()[1] == 2.0  # the settle ratio of the standstill, not its repeat error of 0
+
+
 def test_a_blend_of_two_gaits_of_one_length_has_no_period_to_lie_between():
     evaluation = BlendEvaluation([BlendReport("a", "b", 0.5, 30, 0.0, 0.0, 0.1, 0.2, 0.7)],
                                  [PureGait("a", 30, 30, 0.7, 0.7), PureGait("b", 30, 30, 0.7, 0.7)])

@@ -46,6 +46,20 @@ def test_every_pair_runs_mixtures_whose_weights_cover_each_stratum():
     assert all(0 < w < 0.5 for w in runs.weights[0::2]) and all(0.5 <= w < 1 for w in runs.weights[1::2])
 
 
+def test_each_run_holds_its_weight_for_the_hold_epochs_then_draws_afresh_from_its_stratum():
+    runs, _, _ = blend_runs(config=TrainConfig(blend_runs=2, blend_hold_epochs=3))
+    cycle_states = [torch.zeros(30, 8), torch.zeros(19, 8), torch.zeros(24, 8)]
+    weights = []
+    for _ in range(7):
+        _, labels = runs.starts(cycle_states)
+        weights.append(runs.weights.clone())
+        torch.testing.assert_close(labels[:, 1][:2], weights[-1][:2])  # walk 0 -> 1: the second gait's share
+    assert all(torch.equal(weights[0], w) for w in weights[1:3])
+    assert all(torch.equal(weights[3], w) for w in weights[4:6])
+    assert not torch.equal(weights[0], weights[3]) and not torch.equal(weights[3], weights[6])
+    assert all(((w[0::2] < 0.5) & (w[1::2] >= 0.5)).all() for w in weights)
+
+
 def test_a_run_pays_nothing_for_repeating_at_an_allowed_period_and_something_otherwise():
     runs, _, _ = blend_runs()   # pairs of cycles 30 and 19, 30 and 24, 19 and 24 frames long, two runs each
     runs.weights = torch.tensor([0.1, 0.5, 0.1, 0.5, 0.9, 0.9])

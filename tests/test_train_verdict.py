@@ -51,3 +51,7 @@ def test_every_failed_check_names_its_gaits_and_what_to_try():
     assert f"{evaluation.score():.3f}" in lines[0]
     fit_line = next(line for line in lines if line.startswith("FAIL fit"))
     assert "slow" in fit_line and "fast" in fit_line and "Try more seeds" in fit_line
+    blend_line = next(line for line in lines if line.startswith("FAIL blend"))
+    assert "Try --blend-runs 4" in blend_line
+    after_stage = verdict_lines(evaluation, GaitSet(NAMES, 24.0, cycles), blend_stage=True)
+    assert "Try more seeds" in next(line for line in after_stage if line.startswith("FAIL blend"))

@@ -7,7 +7,8 @@ should look like; so a blend is judged only by what a body forbids. Definitions 
   0.75, run from rest for BLEND_WARMUP frames, then measured over the next BLEND_WINDOW frames.
 - period and repeat error: the lag that repeats the raw output best (as for a gait) and its
   mean squared self-difference; a blend settles into a cycle when that error is at most
-  REPEAT_TOLERANCE ([-1, 1] units).
+  REPEAT_TOLERANCE ([-1, 1] units) and the period is longer than one frame (a blend that comes
+  to a standstill repeats perfectly, and is no gait).
 - bones: the twice-filtered thighs and shanks against the weighted mean of the two gaits'
   mean lengths, within BONE_TOLERANCE.
 - largest move: the largest one-frame move of any twice-filtered marker, at most JUMP_FACTOR
@@ -65,6 +66,14 @@ class BlendReport:
     def label(self) -> str:
         return blend_label(self.first, self.second, self.weight)
 
+    @property
+    def standstill(self) -> bool:
+        return self.period == 1
+
+    @property
+    def settled(self) -> bool:
+        return not self.standstill and self.repeat_error <= REPEAT_TOLERANCE
+
 
 @dataclass
 class PureGait:
@@ -98,7 +107,7 @@ class BlendEvaluation:
 
     def checks(self) -> dict[str, bool]:
         return {
-            "blends_settle": all(b.repeat_error <= REPEAT_TOLERANCE for b in self.blends),
+            "blends_settle": all(b.settled for b in self.blends),
             "blend_bones_keep_length": all(b.bone_error <= BONE_TOLERANCE for b in self.blends),
             "blend_no_teleport": all(b.largest_move <= b.move_limit for b in self.blends),
             "blend_period_between": all(low < b.period < high for b, low, high in self.between()),
@@ -107,8 +116,8 @@ class BlendEvaluation:
     def ratios(self) -> list[float]:
         """Each measure over its limit (below 1 when it passes), for Evaluation.score; a period
         not strictly between the two gaits' counts 2 plus its distance from the nearest period
-        between them over the span of that range."""
-        ratios = [b.repeat_error / REPEAT_TOLERANCE for b in self.blends]
+        between them over the span of that range, a standstill 2."""
+        ratios = [2.0 if b.standstill else b.repeat_error / REPEAT_TOLERANCE for b in self.blends]
         ratios += [b.bone_error / BONE_TOLERANCE for b in self.blends]
         ratios += [b.largest_move / b.move_limit for b in self.blends]
         ratios += [0.0 if low < b.period < high
@@ -129,7 +138,7 @@ class BlendEvaluation:
             series.append((f"{first} to {second}", [0.0, *(b.weight for b in blends), 1.0],
                            [ends[0].stride, *(b.stride for b in blends), ends[1].stride],
                            [ends[0].period, *(b.period for b in blends), ends[1].period],
-                           [True, *(b.repeat_error <= REPEAT_TOLERANCE for b in blends), True]))
+                           [True, *(b.settled for b in blends), True]))
         return series
 
     def describe(self) -> list[str]:

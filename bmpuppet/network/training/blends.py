@@ -6,8 +6,10 @@ of the two gaits' lengths), for markers faster than the faster gait allows, and,
 period, for output that does not repeat with a period between the two gaits' periods (strictly
 between near the middle of the mixture, where a jog lies between a walk and a run). What cycle
 the network settles into is its own. Each pair of gaits has `blend_runs` runs that go on from
-where they got to in the previous epoch (so the cycle a blend keeps for thousands of frames is
-trained, as for a gait), each at a fresh weight drawn from its own stratum of (0, 1).
+where they got to in the previous epoch, each at a weight drawn from its own stratum of (0, 1)
+and held for `blend_hold_epochs` epochs: the cycle a blend keeps for thousands of frames is then
+trained, as for a gait, where a weight drawn afresh every epoch trains only the first frames
+after a change of weight.
 """
 
 from __future__ import annotations
@@ -36,19 +38,23 @@ class BlendRuns:
         self.strata = torch.tensor([float(k) for _ in pairs for k in range(config.blend_runs)])
         self.states = None
         self.weights = torch.zeros(len(self.pairs))
+        self.epochs = 0
 
     def __len__(self) -> int:
         return len(self.pairs)
 
     def starts(self, cycle_states: Sequence) -> tuple:
         """(states (B, hidden), labels (B, gaits)) of this epoch's blend runs: each run goes on
-        from its last state (at first, from a random phase of its first gait's cycle)."""
+        from its last state (at first, from a random phase of its first gait's cycle), at a
+        weight drawn afresh every blend_hold_epochs epochs."""
         torch = self.torch
         if self.states is None:
             picks = [int(torch.randint(len(cycle_states[a]), (1,), generator=self.rng)) for a, _ in self.pairs]
             self.states = torch.stack([cycle_states[a][p] for (a, _), p in zip(self.pairs, picks)])
-        draw = torch.rand(len(self.pairs), generator=self.rng)
-        self.weights = (self.strata + draw) / self.config.blend_runs
+        if self.epochs % self.config.blend_hold_epochs == 0:
+            draw = torch.rand(len(self.pairs), generator=self.rng)
+            self.weights = (self.strata + draw) / self.config.blend_runs
+        self.epochs += 1
         labels = torch.zeros(len(self.pairs), len(self.lengths))
         for run, (a, b) in enumerate(self.pairs):
             labels[run, a] = 1.0 - self.weights[run]

@@ -59,6 +59,7 @@ class TrainConfig:
     context_gain: float = 1.1
     blend_runs: int = 0
     blend_epochs: int = 2500
+    blend_hold_epochs: int = 20
     blend_bone_weight: float = 15.0
     blend_move_weight: float = 10.0
     blend_repeat_weight: float = 2.0
@@ -78,6 +79,8 @@ class TrainConfig:
         if self.blend_runs < 0 or self.blend_epochs < 0 or min(
                 self.blend_bone_weight, self.blend_move_weight, self.blend_repeat_weight, self.switch_smooth_weight) < 0:
             raise InputError("blend runs, blend epochs, the blend stage's weights and the switch smoothing weight must be >= 0")
+        if self.blend_hold_epochs < 1:
+            raise InputError("blend hold epochs must be at least 1 (1: a fresh blend weight every epoch)")
         if self.filter_noise < 0 or self.filter_bone_weight < 0:
             raise InputError("filter noise and filter bone weight must be >= 0")
         if self.restart_epochs < 0:

@@ -16,6 +16,7 @@ from bmpuppet.network.model import Model
 PLANAR_SPREAD = 0.05     # a thigh or shank that changes length more than this in 2D left the plane
 
 MORE_SEEDS = "more seeds (--jobs N, or another --seed) or a longer training (--max-epochs)"
+BLEND_CHECKS = ("blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between")
 TRY = {
     "fit": MORE_SEEDS,
     "period": MORE_SEEDS,
@@ -28,7 +29,7 @@ TRY = {
     "filter_every_phase_median": f"a higher --filter-noise, or {MORE_SEEDS}",
     "filter_every_phase_worst": f"a higher --filter-noise, or {MORE_SEEDS}",
     **{check: f"--blend-runs 4 (a blend stage: the default trains no blends), or {MORE_SEEDS}"
-       for check in ("blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between")},
+       for check in BLEND_CHECKS},
 }
 
 
@@ -70,8 +71,9 @@ def failures(evaluation: Evaluation) -> dict[str, list[str]]:
                                       for s in phases if not (s.median < 1.0 and s.median <= s.steady_ratio)],
         "filter_every_phase_worst": [f"{s.source} -> {s.target} worst phase {s.worst:.3f} (limit {WORST_RATIO})"
                                      for s in phases if s.worst > WORST_RATIO],
-        "blends_settle": [f"{b.label} repeats at MSE {b.repeat_error:.1e} (limit {REPEAT_TOLERANCE:g})"
-                          for b in blends.blends if b.repeat_error > REPEAT_TOLERANCE],
+        "blends_settle": [f"{b.label} comes to a standstill" if b.standstill
+                          else f"{b.label} repeats at MSE {b.repeat_error:.1e} (limit {REPEAT_TOLERANCE:g})"
+                          for b in blends.blends if not b.settled],
         "blend_bones_keep_length": [f"{b.label} legs off by {b.bone_error:.1%}"
                                     for b in blends.blends if b.bone_error > BONE_TOLERANCE],
         "blend_no_teleport": [f"{b.label} moves {b.largest_move:.3f} m in a frame (limit {b.move_limit:.3f})"
@@ -97,20 +99,24 @@ def off_plane(gaitset: GaitSet) -> list[str]:
             for row in summarize(gaitset) if max(row.thigh_spread, row.shank_spread) > PLANAR_SPREAD]
 
 
-def verdict_lines(evaluation: Evaluation, gaitset: GaitSet, seeds: Mapping[str, object] | None = None) -> list[str]:
+def verdict_lines(evaluation: Evaluation, gaitset: GaitSet, seeds: Mapping[str, object] | None = None,
+                  blend_stage: bool = False) -> list[str]:
     """The report printed when no checkpoint passed every check: one line per failed check with
-    the gaits or switches behind it and what to try, then any gait that is not sagittal."""
+    the gaits or switches behind it and what to try (after a blend stage, not a blend stage),
+    then any gait that is not sagittal."""
     score = evaluation.score()
     tried = "" if not seeds else f" (seeds {', '.join(map(str, seeds['tried']))}: kept seed {seeds['winner']})"
     lines = [f"no checkpoint passed every check{tried}: the model written scores {score:.3f} (below 1 passes); "
              "bmpuppet evaluate --model shows every number"]
     for check, behind in failures(evaluation).items():
         where = f": {'; '.join(behind)}" if behind else " (bmpuppet evaluate names where)"
-        lines.append(f"FAIL {check}{_goal_names(check)}{where}. Try {TRY.get(check, MORE_SEEDS)}")
+        advice = MORE_SEEDS if blend_stage and check in BLEND_CHECKS else TRY.get(check, MORE_SEEDS)
+        lines.append(f"FAIL {check}{_goal_names(check)}{where}. Try {advice}")
     return lines + off_plane(gaitset)
 
 
 def failure_report(model: Model, data_path: str | os.PathLike) -> list[str]:
     """Evaluate a model that passed no check in training on its gait-set file and say why."""
     gaitset = load_gaitset(data_path)
-    return verdict_lines(evaluate(model, gaitset.cycles, timed=False), gaitset, model.metadata.get("seeds"))
+    blend_stage = bool(model.metadata.get("config", {}).get("blend_runs"))
+    return verdict_lines(evaluate(model, gaitset.cycles, timed=False), gaitset, model.metadata.get("seeds"), blend_stage)
