@@ -14,7 +14,6 @@ from bmpuppet.network.evaluation import evaluate_file
 
 CMU = SHARED / "mocap" / "cmu"
 DEEPMIMIC = SHARED / "mocap" / "deepmimic"
-OPEN_CHECKS = {"blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between"}
 
 
 @pytest.mark.slow
@@ -30,5 +29,6 @@ def test_walk_a_and_the_cmu_walk_and_run_train_to_every_check_but_the_blends(tmp
         assert main(["data", "import", str(path), "--name", name, "-o", str(raw)]) == 0
     assert main(["data", "retarget", str(raw), "--like", "walk_a", "-o", str(data)]) == 0
     assert main(["train", "--data", str(data), "-o", str(model)]) in (0, 1)  # 1 while a blend check fails
-    failing = {name for name, ok in evaluate_file(model, data).checks().items() if not ok}
-    assert failing <= OPEN_CHECKS
+    evaluation = evaluate_file(model, data)
+    failing = {name for name, ok in evaluation.checks().items() if not ok}
+    assert failing <= set(evaluation.blends.checks())

@@ -73,21 +73,27 @@ class BodyLimits:
         frames count as in limit_terms; the smoothness term asks that the filter lower a run's
         peak frame-to-frame change rather than raise it.
         """
-        torch, config = self.torch, self.config
+        config = self.config
         markers = self.markers(filtered[:, :config.grace + 1])
         raw_markers = self.markers(raw[:, :config.grace + 1])
         stretched, too_fast = self.limit_terms(markers, self.bone_lengths[gait], self.move_limits[gait])
-        peak = (markers[:, 1:] - markers[:, :-1]).abs().mean(dim=(2, 3)).amax(dim=1)
-        raw_peak = (raw_markers[:, 1:] - raw_markers[:, :-1]).abs().mean(dim=(2, 3)).amax(dim=1)
-        rough = torch.relu(peak - config.smooth_ratio * raw_peak).pow(2).mean()
+        rough = self._rougher(raw_markers, markers, config.smooth_ratio)
         return config.move_weight * too_fast + config.bone_weight * stretched + config.smooth_weight * rough
 
     def switch_roughness(self, raw, filtered):
         """For runs from another gait's state (same layout as penalty): the evaluation's measure
         at every switch phase, the peak frame-to-frame change in [-1, 1] units over the
         smooth_frames after the switch, filtered against switch_smooth_ratio times raw."""
-        torch, config = self.torch, self.config
+        config = self.config
         window = config.smooth_frames + 1
-        peak = (filtered[:, 1:window] - filtered[:, :window - 1]).abs().mean(dim=2).amax(dim=1)
-        raw_peak = (raw[:, 1:window] - raw[:, :window - 1]).abs().mean(dim=2).amax(dim=1)
-        return config.switch_smooth_weight * torch.relu(peak - config.switch_smooth_ratio * raw_peak).pow(2).mean()
+        return config.switch_smooth_weight * self._rougher(raw[:, :window], filtered[:, :window],
+                                                           config.switch_smooth_ratio)
+
+    def _rougher(self, raw, filtered, ratio: float):
+        """How far the filtered runs' peak frame-to-frame change (the mean absolute change over
+        all coordinates, at its largest frame) exceeds `ratio` times the raw runs' one, squared
+        and averaged over runs; raw and filtered are (B, T, ...)."""
+        def peak(frames):
+            return (frames[:, 1:] - frames[:, :-1]).abs().mean(dim=tuple(range(2, frames.dim()))).amax(dim=1)
+
+        return self.torch.relu(peak(filtered) - ratio * peak(raw)).pow(2).mean()

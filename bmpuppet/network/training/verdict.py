@@ -16,7 +16,6 @@ from bmpuppet.network.model import Model
 PLANAR_SPREAD = 0.05     # a thigh or shank that changes length more than this in 2D left the plane
 
 MORE_SEEDS = "more seeds (--jobs N, or another --seed) or a longer training (--max-epochs)"
-BLEND_CHECKS = ("blends_settle", "blend_bones_keep_length", "blend_no_teleport", "blend_period_between")
 TRY = {
     "fit": MORE_SEEDS,
     "period": MORE_SEEDS,
@@ -28,9 +27,8 @@ TRY = {
     "no_teleport": MORE_SEEDS,
     "filter_every_phase_median": f"a higher --filter-noise, or {MORE_SEEDS}",
     "filter_every_phase_worst": f"a higher --filter-noise, or {MORE_SEEDS}",
-    **{check: f"--blend-runs 4 (a blend stage: the default trains no blends), or {MORE_SEEDS}"
-       for check in BLEND_CHECKS},
 }
+NO_BLEND_STAGE = f"--blend-runs 4 (a blend stage: the default trains no blends), or {MORE_SEEDS}"
 
 
 def _gaits_over(evaluation: Evaluation, value, limit: float) -> list[str]:
@@ -110,7 +108,10 @@ def verdict_lines(evaluation: Evaluation, gaitset: GaitSet, seeds: Mapping[str, 
              "bmpuppet evaluate --model shows every number"]
     for check, behind in failures(evaluation).items():
         where = f": {'; '.join(behind)}" if behind else " (bmpuppet evaluate names where)"
-        advice = MORE_SEEDS if blend_stage and check in BLEND_CHECKS else TRY.get(check, MORE_SEEDS)
+        if check in evaluation.blends.checks():
+            advice = MORE_SEEDS if blend_stage else NO_BLEND_STAGE
+        else:
+            advice = TRY.get(check, MORE_SEEDS)
         lines.append(f"FAIL {check}{_goal_names(check)}{where}. Try {advice}")
     return lines + off_plane(gaitset)
 
