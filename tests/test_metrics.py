@@ -113,7 +113,7 @@ def test_a_failing_blend_ranks_above_any_failing_gait_or_switch_check():
     from bmpuppet.network.blend_evaluation import BlendEvaluation, BlendReport, PureGait
 
     evaluation = passing_evaluation()
-    evaluation.blends = BlendEvaluation([BlendReport("a", "b", 0.5, 10, 0.5, 0.3, 0.1, 0.15, 0.7)],
+    evaluation.blends = BlendEvaluation([BlendReport("a", "b", 0.5, 10, 0.5, 0.5, 0.3, 0.1, 0.15, 0.7)],
                                         [PureGait("a", 10, 10, 0.7, 0.7), PureGait("b", 12, 12, 0.8, 0.8)])
     assert not evaluation.checks()["blends_settle"] and 1 < evaluation.score() <= FOUNDATION_RANK
     evaluation.gaits[0].fit_mse = 0.00101

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from bmpuppet.markers import BONES, INDEX
+from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES
 from bmpuppet.network.training.blends import BlendRuns
 from bmpuppet.network.training.body import BodyLimits
 from bmpuppet.network.training.config import TrainConfig
@@ -95,3 +96,49 @@ def test_a_walk_like_blend_with_legs_at_their_length_costs_nothing_and_a_stretch
     stretched = frames.clone()
     stretched[:, 40:, 2 * INDEX[BONES["shank_r"][1]] + 1] -= 0.2   # the right ankle drops: a longer shank
     assert float(runs.penalty(stretched[:, 0], stretched[:, 1:], torch.zeros(2, 84, 8), passing)) > 0.01
+
+
+def curve(frames, period):
+    """(6, len(frames), 30) the same smooth stride of `period` frames for the six runs."""
+    t = torch.as_tensor(frames, dtype=torch.float32)[:, None]
+    k = torch.arange(30.0)[None, :]
+    return (0.5 * torch.sin(2 * np.pi * t / period + k) + 0.2 * torch.sin(4 * np.pi * t / period + 2 * k)).repeat(6, 1, 1)
+
+
+def test_a_run_back_on_the_curve_of_its_earlier_epochs_pays_no_recurrence_cost_even_between_whole_lags():
+    runs, _, _ = blend_runs()
+    runs.past = curve(np.arange(168), 21.5)      # two epochs at this weight; two strides are 43 frames
+    scored = curve(np.arange(168, 252), 21.5)
+    assert runs._repeat_errors(scored).min() > 1e-3    # no whole lag repeats a stride of 21.5 frames
+    assert float(runs._recurrence_errors(scored).max()) < 1e-6
+    k = torch.arange(30.0)
+    plane = torch.stack([torch.sin(k), torch.cos(k), torch.sin(2 * k), torch.cos(2 * k)], dim=1)  # the curve's span
+    away = torch.randn(30, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    away = (away - plane.double() @ torch.linalg.lstsq(plane.double(), away).solution).float()
+    away = away * 0.05 / away.pow(2).mean().sqrt()      # off the curve, square to it, MSE 0.05**2
+    # the first 43 frames find their posture only in the earlier epochs, 0.05 away; from frame 43 on,
+    # the frame two strides before in this epoch is on the same moved curve
+    expected = torch.full((6,), 43 / 84 * 0.05 ** 2)
+    torch.testing.assert_close(runs._recurrence_errors(scored + away), expected, rtol=1e-3, atol=0.0)
+
+
+def test_the_runs_remember_their_frames_at_a_weight_until_it_is_drawn_afresh_or_training_rolls_back():
+    config = TrainConfig(blend_runs=2, blend_hold_epochs=20, blend_recurrence_weight=1.0)
+    runs, _, _ = blend_runs(config=config)
+    cycle_states = [torch.zeros(30, 8), torch.zeros(19, 8), torch.zeros(24, 8)]
+
+    def passing(x):
+        return x, None
+
+    for epoch in range(12):
+        runs.starts(cycle_states)
+        outputs = curve(np.arange(84 * epoch, 84 * epoch + 84), 21.5)
+        runs.penalty(outputs[:, 0], outputs, torch.zeros(6, 84, 8), passing)
+        assert runs.past.shape == (6, min(84 * (epoch + 1), RECURRENCE_FRAMES), 30)
+    assert torch.equal(runs.past[:, -84:], outputs)
+    for _ in range(9):
+        runs.starts(cycle_states)
+    assert runs.past is None                            # the 21st epoch: a new weight, a new curve
+    runs.penalty(outputs[:, 0], outputs, torch.zeros(6, 84, 8), passing)
+    runs.restart()
+    assert runs.past is None and runs.states is None

@@ -6,9 +6,14 @@ should look like; so a blend is judged only by what a body forbids. Definitions 
 - blend: every pair of gaits (in gait-set order) at the second gait's weight 0.25, 0.5 and
   0.75, run from rest for BLEND_WARMUP frames, then measured over the next BLEND_WINDOW frames.
 - period and repeat error: the lag that repeats the raw output best (as for a gait) and its
-  mean squared self-difference; a blend settles into a cycle when that error is at most
-  REPEAT_TOLERANCE ([-1, 1] units) and the period is longer than one frame (a blend that comes
-  to a standstill repeats perfectly, and is no gait).
+  mean squared self-difference; reported, and the period drawn and checked below.
+- settles into a cycle: every raw frame of the window comes back within REPEAT_TOLERANCE
+  (mean squared difference, [-1, 1] units) to a frame the blend showed in the RECURRENCE_FRAMES
+  before it, at least half the shorter gait's cycle earlier (the recurrence error is the worst
+  frame's), and the period is longer than one frame (a blend that comes to a standstill is no
+  gait). A cycle whose stride lasts 19.7 frames repeats at no whole lag, yet comes back to the
+  curve it has traced; a blend that slips from its stride now and then, or two rhythms that do
+  not lock, do not.
 - bones: the twice-filtered thighs and shanks against the weighted mean of the two gaits'
   mean lengths, within BONE_TOLERANCE.
 - largest move: the largest one-frame move of any twice-filtered marker, at most JUMP_FACTOR
@@ -29,7 +34,7 @@ import numpy as np
 from bmpuppet.markers import INDEX
 from bmpuppet.motion.cycles import frame_steps
 from bmpuppet.network.measures import (BONE_TOLERANCE, JUMP_FACTOR, bone_lengths, largest_moves,
-                                       oscillation_period)
+                                       oscillation_period, recurrence_error)
 from bmpuppet.network.model import Model
 from bmpuppet.network.oscillator import Oscillator
 
@@ -37,6 +42,7 @@ BLEND_WEIGHTS = (0.25, 0.5, 0.75)
 BLEND_WARMUP = 1680
 BLEND_WINDOW = 360
 REPEAT_TOLERANCE = 1e-4
+RECURRENCE_FRAMES = 720  # 30 s at 24 fps
 
 
 def stride(markers: np.ndarray) -> float:
@@ -57,6 +63,7 @@ class BlendReport:
     weight: float               # of the second gait; the first has 1 - weight
     period: int
     repeat_error: float         # mean squared self-difference at the period, raw, [-1, 1] units
+    recurrence_error: float     # the worst frame's distance (MSE) to the frames before it, raw
     bone_error: float           # largest relative thigh/shank length error, twice filtered
     largest_move: float         # metres, twice filtered
     move_limit: float           # JUMP_FACTOR x the faster gait's largest one-frame move (metres)
@@ -72,7 +79,7 @@ class BlendReport:
 
     @property
     def settled(self) -> bool:
-        return not self.standstill and self.repeat_error <= REPEAT_TOLERANCE
+        return not self.standstill and self.recurrence_error <= REPEAT_TOLERANCE
 
 
 @dataclass
@@ -117,7 +124,7 @@ class BlendEvaluation:
         """Each measure over its limit (below 1 when it passes), for Evaluation.score; a period
         not strictly between the two gaits' counts 2 plus its distance from the nearest period
         between them over the span of that range, a standstill 2."""
-        ratios = [2.0 if b.standstill else b.repeat_error / REPEAT_TOLERANCE for b in self.blends]
+        ratios = [2.0 if b.standstill else b.recurrence_error / REPEAT_TOLERANCE for b in self.blends]
         ratios += [b.bone_error / BONE_TOLERANCE for b in self.blends]
         ratios += [b.largest_move / b.move_limit for b in self.blends]
         ratios += [0.0 if low < b.period < high
@@ -143,9 +150,9 @@ class BlendEvaluation:
 
     def describe(self) -> list[str]:
         lines = [f"blend from rest, last {BLEND_WINDOW} of {BLEND_WARMUP + BLEND_WINDOW} frames"
-                 f"            period  repeat MSE  bone err  largest move / limit (m)  stride (m)"]
+                 f"            period  repeat MSE  recurs MSE  bone err  largest move / limit (m)  stride (m)"]
         for b in self.blends:
-            lines.append(f"{b.label:30} {b.period:6d}  {b.repeat_error:10.2e}  {b.bone_error:8.3f}  "
+            lines.append(f"{b.label:30} {b.period:6d}  {b.repeat_error:10.2e}  {b.recurrence_error:10.2e}  {b.bone_error:8.3f}  "
                          f"{b.largest_move:.3f} / {b.move_limit:.3f}            {b.stride:.3f}")
         lines.append("gaits on the network: " + ", ".join(
             f"{g.name} period {g.period} stride {g.stride:.3f} (data {g.data_stride:.3f})" for g in self.pure))
@@ -153,7 +160,8 @@ class BlendEvaluation:
 
     def as_dict(self) -> dict:
         definitions = {"weights": list(BLEND_WEIGHTS), "warmup_frames": BLEND_WARMUP,
-                       "window_frames": BLEND_WINDOW, "repeat_tolerance_mse": REPEAT_TOLERANCE}
+                       "window_frames": BLEND_WINDOW, "recurrence_frames": RECURRENCE_FRAMES,
+                       "repeat_tolerance_mse": REPEAT_TOLERANCE}
         return {"definitions": definitions,
                 "blends": [{"label": b.label, **asdict(b)} for b in self.blends],
                 "gaits": [asdict(g) for g in self.pure]}
@@ -174,7 +182,8 @@ def evaluate_blends(model: Model, cycles: Mapping[str, np.ndarray]) -> BlendEval
     lengths = {name: bone_lengths(metres[name]).mean(axis=0) for name in names}
     fastest = {name: float(frame_steps(metres[name]).max()) for name in names}
     max_lag = 3 * max(len(metres[name]) for name in names)
-    _, hidden = osc.run_batch(np.zeros((len(rows), model.hidden)), BLEND_WARMUP, filter_passes=0, labels=labels)
+    warmup, hidden = osc.run_batch(np.zeros((len(rows), model.hidden)), BLEND_WARMUP, filter_passes=0, labels=labels)
+    before = warmup[-RECURRENCE_FRAMES:]
     outputs, _ = osc.run_batch(hidden, BLEND_WINDOW, labels=labels)
     pure, blends = [], []
     for row, (first, second, weight) in enumerate(rows):
@@ -185,8 +194,10 @@ def evaluate_blends(model: Model, cycles: Mapping[str, np.ndarray]) -> BlendEval
             pure.append(PureGait(first, len(metres[first]), period, gait_stride, stride(metres[first])))
             continue
         reference = (1.0 - weight) * lengths[first] + weight * lengths[second]
+        gap = -(-min(len(metres[first]), len(metres[second])) // 2)
         blends.append(BlendReport(
             first=first, second=second, weight=weight, period=period, repeat_error=repeat_error,
+            recurrence_error=recurrence_error(outputs[:, row, 0], before[:, row, 0], gap),
             bone_error=float(np.abs(bone_lengths(markers) / reference - 1.0).max()),
             largest_move=float(largest_moves(markers).max()),
             move_limit=JUMP_FACTOR * max(fastest[first], fastest[second]),

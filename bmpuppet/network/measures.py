@@ -41,3 +41,26 @@ def oscillation_period(frames: np.ndarray, max_lag: int) -> tuple[int, float]:
     threshold = 2.0 * differences.min() + 1e-9
     lag = int(np.nonzero(differences <= threshold)[0][0]) + 1
     return lag, float(differences[lag - 1])
+
+
+def recurrence_error(frames: np.ndarray, before: np.ndarray, gap: int) -> float:
+    """The largest, over frames (W, D), of the smallest mean squared difference between a frame
+    and any frame of the run from len(before) frames up to `gap` frames before it; `before`
+    (R, D) holds the frames that came just before `frames`.
+
+    How far a run is from coming back to postures it has shown, whatever its period: a run that
+    has settled onto a closed curve keeps coming back, and a stride of 19.7 frames, which repeats
+    at no whole lag, does so as well as a stride of 20. It is never above the largest frame's
+    difference at any whole lag from `gap` to len(before), whose partners are among the frames
+    it looks at; a run that slips from its stride now and then, or whose rhythms do not lock,
+    does not come back. `gap` keeps the frames just before out (a slow posture is near its
+    neighbours).
+    """
+    run = np.concatenate([before, frames])
+    squares = (run ** 2).sum(axis=1)
+    distances = squares[len(before):, None] + squares[None, :] - 2.0 * frames @ run.T
+    now = np.arange(len(frames))[:, None] + len(before)
+    then = np.arange(len(run))[None, :]
+    allowed = (then <= now - gap) & (then >= now - len(before))
+    nearest = np.where(allowed, distances, np.inf).min(axis=1)
+    return float(np.maximum(nearest, 0.0).max() / frames.shape[1])

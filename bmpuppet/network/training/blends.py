@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES
 from bmpuppet.network.training.body import BodyLimits
 from bmpuppet.network.training.config import TrainConfig
 
@@ -38,10 +39,16 @@ class BlendRuns:
         self.strata = torch.tensor([float(k) for _ in pairs for k in range(config.blend_runs)])
         self.states = None
         self.weights = torch.zeros(len(self.pairs))
+        self.gaps = [-(-min(self.lengths[a], self.lengths[b]) // 2) for a, b in self.pairs]
+        self.past = None  # (B, frames, 30) raw outputs of the runs since their weight was drawn, detached
         self.epochs = 0
 
     def __len__(self) -> int:
         return len(self.pairs)
+
+    def restart(self) -> None:
+        """Start every run afresh from its first gait's cycle (after a rollback of the weights)."""
+        self.states = self.past = None
 
     def starts(self, cycle_states: Sequence) -> tuple:
         """(states (B, hidden), labels (B, gaits)) of this epoch's blend runs: each run goes on
@@ -54,6 +61,7 @@ class BlendRuns:
         if self.epochs % self.config.blend_hold_epochs == 0:
             draw = torch.rand(len(self.pairs), generator=self.rng)
             self.weights = (self.strata + draw) / self.config.blend_runs
+            self.past = None
         self.epochs += 1
         labels = torch.zeros(len(self.pairs), len(self.lengths))
         for run, (a, b) in enumerate(self.pairs):
@@ -74,8 +82,30 @@ class BlendRuns:
         limits = torch.tensor([max(body.move_limits[a], body.move_limits[b]) for a, b in self.pairs])
         stretched, too_fast = body.limit_terms(markers, (1.0 - w) * first + w * second, limits[:, None, None])
         repeat = self._repeat_errors(outputs[:, config.grace:]).mean()
-        return (config.blend_bone_weight * stretched + config.blend_move_weight * too_fast
+        cost = (config.blend_bone_weight * stretched + config.blend_move_weight * too_fast
                 + config.blend_repeat_weight * repeat)
+        if self.past is not None and config.blend_recurrence_weight:
+            cost = cost + config.blend_recurrence_weight * self._recurrence_errors(outputs).mean()
+        past = outputs.detach() if self.past is None else torch.cat([self.past, outputs.detach()], dim=1)
+        self.past = past[:, -RECURRENCE_FRAMES:]
+        return cost
+
+    def _recurrence_errors(self, outputs):
+        """(B,) the mean over each run's frames (B, T, 30) of the smallest mean squared difference
+        to a frame of the same run in the evaluation's RECURRENCE_FRAMES before it, at least half
+        the shorter gait's cycle earlier (the frames of earlier epochs at this weight included):
+        what `evaluate` asks of a blend that settles, whatever its period in frames."""
+        torch = self.torch
+        run = torch.cat([self.past, outputs], dim=1)
+        squares = (run ** 2).sum(dim=2)
+        held = self.past.shape[1]
+        distances = squares[:, held:, None] + squares[:, None, :] - 2.0 * outputs @ run.transpose(1, 2)
+        now = torch.arange(outputs.shape[1])[:, None] + held
+        then = torch.arange(run.shape[1])[None, :]
+        gaps = torch.tensor(self.gaps)[:, None, None]
+        allowed = (then <= now - gaps) & (then >= now - RECURRENCE_FRAMES)
+        nearest = distances.masked_fill(~allowed, float("inf")).min(dim=2).values
+        return nearest.clamp(min=0.0).mean(dim=1) / outputs.shape[2]
 
     def _repeat_errors(self, scored):
         """(B,) the smallest mean squared self-difference of each run's scored frames (B, W, 30)

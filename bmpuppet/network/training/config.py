@@ -63,6 +63,7 @@ class TrainConfig:
     blend_bone_weight: float = 15.0
     blend_move_weight: float = 10.0
     blend_repeat_weight: float = 2.0
+    blend_recurrence_weight: float = 10.0
     switch_smooth_weight: float = 30.0
     switch_smooth_ratio: float = 0.9
 
@@ -77,7 +78,8 @@ class TrainConfig:
         if self.threads < 1:
             raise InputError("threads must be at least 1")
         if self.blend_runs < 0 or self.blend_epochs < 0 or min(
-                self.blend_bone_weight, self.blend_move_weight, self.blend_repeat_weight, self.switch_smooth_weight) < 0:
+                self.blend_bone_weight, self.blend_move_weight, self.blend_repeat_weight,
+                self.blend_recurrence_weight, self.switch_smooth_weight) < 0:
             raise InputError("blend runs, blend epochs, the blend stage's weights and the switch smoothing weight must be >= 0")
         if self.blend_hold_epochs < 1:
             raise InputError("blend hold epochs must be at least 1 (1: a fresh blend weight every epoch)")

@@ -223,7 +223,7 @@ class GeneratorTrainer:
                 group["lr"] = rate
             self.steady_states = self.steady_cycles = None
             if self.blends is not None:
-                self.blends.states = None
+                self.blends.restart()
             self.rollbacks += 1
 
     def tighten(self, mse: Mapping[str, float]) -> bool:

@@ -7,7 +7,7 @@ import os
 from collections.abc import Mapping
 
 from bmpuppet.motion.gaitset import GaitSet, load_gaitset, summarize
-from bmpuppet.network.blend_evaluation import REPEAT_TOLERANCE
+from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES, REPEAT_TOLERANCE
 from bmpuppet.network.evaluation import (BONE_TOLERANCE, FILTER_DISTORTION_GOAL, FIT_GOAL, SETTLE_LIMIT,
                                          STABILITY_GOAL, Evaluation, evaluate)
 from bmpuppet.network.filter_evaluation import WORST_RATIO
@@ -70,7 +70,8 @@ def failures(evaluation: Evaluation) -> dict[str, list[str]]:
         "filter_every_phase_worst": [f"{s.source} -> {s.target} worst phase {s.worst:.3f} (limit {WORST_RATIO})"
                                      for s in phases if s.worst > WORST_RATIO],
         "blends_settle": [f"{b.label} comes to a standstill" if b.standstill
-                          else f"{b.label} repeats at MSE {b.repeat_error:.1e} (limit {REPEAT_TOLERANCE:g})"
+                          else f"{b.label} comes back only within MSE {b.recurrence_error:.1e} of its last "
+                          f"{RECURRENCE_FRAMES} frames (limit {REPEAT_TOLERANCE:g})"
                           for b in blends.blends if not b.settled],
         "blend_bones_keep_length": [f"{b.label} legs off by {b.bone_error:.1%}"
                                     for b in blends.blends if b.bone_error > BONE_TOLERANCE],
