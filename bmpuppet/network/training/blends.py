@@ -4,8 +4,10 @@ The data hold no gait between two gaits, and no posture is named for one: a blen
 scored against frames. It pays for thighs and shanks that leave their length (the weighted mean
 of the two gaits' lengths), for markers faster than the faster gait allows, and, after the grace
 period, for output that does not repeat with a period between the two gaits' periods (strictly
-between near the middle of the mixture, where a jog lies between a walk and a run). What cycle
-the network settles into is its own. Each pair of gaits has `blend_runs` runs that go on from
+between near the middle of the mixture, where a jog lies between a walk and a run), and for
+frames that do not come back to a posture the run showed at that weight before (the
+evaluation's recurrence, which a stride of a fractional number of frames meets and a run that
+slips from its stride now and then does not). What cycle the network settles into is its own. Each pair of gaits has `blend_runs` runs that go on from
 where they got to in the previous epoch, each at a weight drawn from its own stratum of (0, 1)
 and held for `blend_hold_epochs` epochs: the cycle a blend keeps for thousands of frames is then
 trained, as for a gait, where a weight drawn afresh every epoch trains only the first frames
