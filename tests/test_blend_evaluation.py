@@ -7,7 +7,8 @@ from test_oscillator import random_model
 
 from bmpuppet.markers import INDEX
 from bmpuppet.network.blend_evaluation import (BLEND_WARMUP, BLEND_WINDOW, RECURRENCE_FRAMES, REPEAT_TOLERANCE,
-                                               BlendEvaluation, BlendReport, PureGait, evaluate_blends, stride)
+                                               BlendEvaluation, BlendReport, PureGait, evaluate_blends, stride,
+                                               stride_frames)
 from bmpuppet.network.measures import JUMP_FACTOR, bone_lengths, oscillation_period, recurrence_error
 from bmpuppet.network.oscillator import Oscillator
 
@@ -19,6 +20,21 @@ def test_stride_is_the_larger_fore_aft_range_of_an_ankle_about_the_pelvis():
     markers[:, INDEX["r_ankle"], 0] = 0.3 * np.sin(t) + 0.4 * np.sin(t)
     markers[:, INDEX["l_ankle"], 0] = 0.3 * np.sin(t) - 0.25 * np.sin(t)
     assert stride(markers) == pytest.approx(0.8)
+
+
+def swinging(frames, stride_frames_):
+    """Markers (frames, 15, 2) whose right ankle swings fore and aft once every `stride_frames_`."""
+    markers = np.zeros((frames, 15, 2))
+    markers[:, INDEX["pelvis"], 0] = 0.01 * np.arange(frames)          # walking forward: it cancels
+    markers[:, INDEX["r_ankle"], 0] = markers[:, INDEX["pelvis"], 0] + 0.4 * np.sin(
+        2 * np.pi * np.arange(frames) / stride_frames_ + 0.3)
+    return markers
+
+
+def test_frames_a_stride_are_timed_by_the_ankles_forward_swings_to_a_fraction_of_a_frame():
+    assert stride_frames(swinging(360, 29.67), 89) == pytest.approx(29.67, abs=0.01)   # 89 frames, three strides
+    assert stride_frames(swinging(360, 24.0), 24) == pytest.approx(24.0, abs=1e-3)
+    assert stride_frames(swinging(30, 24.0), 24) == 24.0        # one forward swing: nothing to time
 
 
 def gait_like(times, period):
@@ -80,23 +96,29 @@ def test_every_pair_at_every_weight_is_measured_as_the_oscillator_runs_that_blen
     assert blend.move_limit == pytest.approx(JUMP_FACTOR * max(steps["walk_a"], steps["run"]))
     assert blend.stride == pytest.approx(stride(markers[-period:]))
     assert [g.name for g in evaluation.pure] == list(model.gait_names)
-    title, weights, strides, periods, settled = evaluation.series()[1]
+    assert blend.stride_frames == pytest.approx(stride_frames(markers, period), rel=1e-9)
+    title, weights, strides, frames, settled = evaluation.series()[1]
     assert title == "walk_a to run" and weights == [0.0, 0.25, 0.5, 0.75, 1.0]
-    assert periods[2] == blend.period and strides[0] == evaluation.pure[0].stride and len(settled) == 5
+    assert frames[2] == blend.stride_frames and strides[0] == evaluation.pure[0].stride and len(settled) == 5
 
 
-def made_evaluation(period=24, recurrence_error=0.0, bone_error=0.02, largest_move=0.1):
-    pure = [PureGait("walk", 30, 30, 0.7, 0.7), PureGait("run", 19, 19, 1.0, 1.0)]
-    blends = [BlendReport("walk", "run", weight, 30 if weight < 0.5 else 19, 0.0, 0.0, 0.02, 0.1, 0.3, 0.8)
-              for weight in (0.25, 0.75)]
-    blends.insert(1, BlendReport("walk", "run", 0.5, period, 5 * REPEAT_TOLERANCE, recurrence_error,
-                                 bone_error, largest_move, 0.3, 0.85))  # a stride of a fractional number of frames
+def report(weight, period, **measures):
+    """A blend of walk (30 frames) and run (19) that passes every check unless `measures` say otherwise."""
+    values = dict(repeat_error=5 * REPEAT_TOLERANCE, recurrence_error=0.0, stride_frames=float(period),
+                  bone_error=0.02, largest_move=0.1, move_limit=0.3, stride=0.8)   # repeats at no whole lag
+    return BlendReport("walk", "run", weight, period, **{**values, **measures})
+
+
+def made_evaluation(period=24, **measures):
+    pure = [PureGait("walk", 30, 30, 30.0, 0.7, 0.7), PureGait("run", 19, 19, 19.0, 1.0, 1.0)]
+    blends = [report(0.25, 30), report(0.5, period, **measures), report(0.75, 19)]
     return BlendEvaluation(blends, pure)
 
 
 def test_each_blend_check_fails_on_its_own_measure_and_raises_the_score():
     assert all(made_evaluation().checks().values()) and max(made_evaluation().ratios()) < 1
-    for changes, check in (({"period": 30}, "blend_period_between"), ({"period": 19}, "blend_period_between"),
+    for changes, check in (({"stride_frames": 29.5}, "blend_period_between"),
+                           ({"stride_frames": 19.9}, "blend_period_between"),
                            ({"recurrence_error": 2 * REPEAT_TOLERANCE}, "blends_settle"),
                            ({"bone_error": 0.06}, "blend_bones_keep_length"),
                            ({"largest_move": 0.31}, "blend_no_teleport")):
@@ -113,6 +135,8 @@ def test_a_blend_that_comes_to_a_standstill_has_not_settled_into_a_cycle():
 
 
 def test_a_blend_of_two_gaits_of_one_length_has_no_period_to_lie_between():
-    evaluation = BlendEvaluation([BlendReport("a", "b", 0.5, 30, 0.0, 0.0, 0.0, 0.1, 0.2, 0.7)],
-                                 [PureGait("a", 30, 30, 0.7, 0.7), PureGait("b", 30, 30, 0.7, 0.7)])
+    blend = BlendReport("a", "b", 0.5, 30, repeat_error=0.0, stride_frames=30.0, recurrence_error=0.0,
+                        bone_error=0.0, largest_move=0.1, move_limit=0.2, stride=0.7)
+    evaluation = BlendEvaluation([blend],
+                                 [PureGait("a", 30, 30, 30.0, 0.7, 0.7), PureGait("b", 30, 30, 30.0, 0.7, 0.7)])
     assert evaluation.between() == [] and evaluation.checks()["blend_period_between"]

@@ -75,6 +75,24 @@ def test_evaluate_draws_the_blends_and_reports_them_in_json(trained, capsys, tmp
     assert figure.read_bytes().startswith(b"\x89PNG")
 
 
+def test_evaluate_measures_the_blends_between_the_checked_weights_with_a_finer_step(trained, capsys):
+    data, model = trained
+    capsys.readouterr()
+    main(["evaluate", "--model", str(model), "--data", str(data), "--json", "--blend-step", "0.1"])
+    report = json.loads(capsys.readouterr().out)["blends"]
+    assert report["definitions"]["weights"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    assert [b["weight"] for b in report["blends"]] == report["definitions"]["weights"]
+    assert report["blends"][4]["label"] == "slow:0.5+fast:0.5"
+
+
+@pytest.mark.parametrize("step", ["0", "0.6", "-0.1"])
+def test_a_blend_step_outside_0_to_one_half_is_one_line_before_evaluating(trained, capsys, step):
+    data, model = trained
+    assert main(["evaluate", "--model", str(model), "--data", str(data), "--blend-step", step]) == 2
+    err = capsys.readouterr().err
+    assert "a blend step must lie in (0, 0.5]" in err and len(err.strip().splitlines()) == 1
+
+
 def test_evaluate_refuses_to_replace_a_figure_without_force_before_evaluating(trained, capsys, tmp_path):
     data, model = trained
     figure = tmp_path / "blends.png"

@@ -84,8 +84,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--plot", type=Path, metavar="FIG.png",
                           help="also draw the paper's Figure 2 (smoothness around a switch) to this PNG")
     evaluate.add_argument("--blend-plot", type=Path, metavar="FIG.png",
-                          help="also draw stride and period against the blend weight of every pair of gaits "
-                               "to this PNG")
+                          help="also draw stride and frames a stride against the blend weight of every pair "
+                               "of gaits to this PNG")
+    evaluate.add_argument("--blend-step", type=float, default=0.25, metavar="S",
+                          help="measure every blend at each multiple of S between 0 and 1 (default 0.25: 0.25, "
+                               "0.5 and 0.75, the weights training is checked at; 0.05 shows the weights between)")
     evaluate.add_argument("--force", action="store_true", help="replace the plot files if they exist")
     evaluate.set_defaults(handler=run_evaluate)
 
@@ -153,13 +156,15 @@ def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate, print a table or JSON, optionally plot Figure 2 and the blends; exit 1 if a
     target fails."""
     from bmpuppet.errors import OverwriteError
+    from bmpuppet.network.blend_evaluation import blend_weights
     from bmpuppet.network.evaluation import evaluate_file
 
+    weights = blend_weights(args.blend_step)
     figures = [path for path in (args.plot, args.blend_plot) if path is not None]
     for path in figures:
         if path.exists() and not args.force:
             raise OverwriteError(f"{path} exists; pass --force to replace it")
-    evaluation = evaluate_file(args.model, args.data)
+    evaluation = evaluate_file(args.model, args.data, weights)
     if args.plot is not None:
         from bmpuppet.network.evaluation import SWITCH_FRAME
         from bmpuppet.render.plots import save_smoothness_figure

@@ -31,14 +31,14 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from bmpuppet.errors import InputError
 from bmpuppet.motion.cycles import frame_steps
-from bmpuppet.network.blend_evaluation import BlendEvaluation, evaluate_blends
+from bmpuppet.network.blend_evaluation import BLEND_WEIGHTS, BlendEvaluation, evaluate_blends
 from bmpuppet.network.filter_evaluation import PhaseFilterEvaluation, evaluate_phases
 from bmpuppet.network.measures import (BONE_TOLERANCE, JUMP_FACTOR, bone_lengths, frame_smoothness, largest_moves,
                                        oscillation_period)
@@ -257,9 +257,10 @@ def settle_frames(raw: np.ndarray, cycle: np.ndarray) -> int | None:
 
 
 def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
-             stability_frames: int = STABILITY_FRAMES, timed: bool = True) -> Evaluation:
+             stability_frames: int = STABILITY_FRAMES, timed: bool = True,
+             blend_weights: Sequence[float] = BLEND_WEIGHTS) -> Evaluation:
     """Measure fit, period, stability, every switch, the filter at every switch phase and
-    every blend of two gaits on `cycles` (metres)."""
+    every blend of two gaits at `blend_weights` on `cycles` (metres)."""
     names = model.gait_names
     units = {name: model.to_units(cycles[name]) for name in names}
     osc = Oscillator(model)
@@ -287,7 +288,7 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
     phases = evaluate_phases(osc, model, warm)
     step_us = 1e6 * step_median_seconds(model) if timed else float("nan")
     return Evaluation(gaits, switches, smoothness, step_median_us=step_us, phases=phases,
-                      blends=evaluate_blends(model, cycles))
+                      blends=evaluate_blends(model, cycles, blend_weights))
 
 
 def step_median_seconds(model: Model, frames: int = TIMED_FRAMES) -> float:
@@ -350,7 +351,8 @@ def _smoothness(osc: Oscillator, model: Model, source: str, target: str, source_
     )
 
 
-def evaluate_file(model_path: str | os.PathLike, data_path: str | os.PathLike) -> Evaluation:
+def evaluate_file(model_path: str | os.PathLike, data_path: str | os.PathLike,
+                  blend_weights: Sequence[float] = BLEND_WEIGHTS) -> Evaluation:
     """Evaluate a model file against the gait-set file it was trained on (checked by SHA-256)."""
     model, gaitset = load_model_and_gaitset(model_path, data_path)
-    return evaluate(model, gaitset.cycles)
+    return evaluate(model, gaitset.cycles, blend_weights=blend_weights)

@@ -37,18 +37,18 @@ def save_smoothness_figure(path: str | os.PathLike,
 
 
 def save_blend_figure(path: str | os.PathLike,
-                      pairs: Sequence[tuple[str, Sequence[float], Sequence[float], Sequence[int], Sequence[bool]]],
+                      pairs: Sequence[tuple[str, Sequence[float], Sequence[float], Sequence[float], Sequence[bool]]],
                       *, overwrite: bool) -> None:
-    """Stride (top) and period (bottom) against the blend weight, one column per pair of gaits.
+    """Stride (top) and frames a stride (bottom) against the blend weight, one column per pair.
 
-    Each pair is (title, weights of the second gait, strides in metres, periods in frames, whether
+    Each pair is (title, weights of the second gait, strides in metres, frames a stride, whether
     each settled into a cycle); weight 0 is the first gait alone, 1 the second. A blend that did
     not settle is drawn hollow.
     """
     plt, fig, axes = new_figure(2, len(pairs), (4.0 * len(pairs), 6.0))
-    for column, (title, weights, strides, periods, settled) in enumerate(pairs):
+    for column, (title, weights, strides, frames, settled) in enumerate(pairs):
         for row, (values, label) in enumerate(((strides, "stride: ankle fore-aft range (m)"),
-                                               (periods, "period (frames)"))):
+                                               (frames, "frames a stride"))):
             ax = axes[row, column]
             ax.plot(weights, values, color="black", linewidth=1)
             for weight, value, ok in zip(weights, values, settled):

@@ -7,7 +7,7 @@ import os
 from collections.abc import Mapping
 
 from bmpuppet.motion.gaitset import GaitSet, load_gaitset, summarize
-from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES, REPEAT_TOLERANCE
+from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES, REPEAT_TOLERANCE, stride_between
 from bmpuppet.network.evaluation import (BONE_TOLERANCE, FILTER_DISTORTION_GOAL, FIT_GOAL, SETTLE_LIMIT,
                                          STABILITY_GOAL, Evaluation, evaluate)
 from bmpuppet.network.filter_evaluation import WORST_RATIO
@@ -77,8 +77,9 @@ def failures(evaluation: Evaluation) -> dict[str, list[str]]:
                                     for b in blends.blends if b.bone_error > BONE_TOLERANCE],
         "blend_no_teleport": [f"{b.label} moves {b.largest_move:.3f} m in a frame (limit {b.move_limit:.3f})"
                               for b in blends.blends if b.largest_move > b.move_limit],
-        "blend_period_between": [f"{b.label} repeats every {b.period} frames, not strictly between {low} and {high}"
-                                 for b, low, high in blends.between() if not low < b.period < high],
+        "blend_period_between": [f"{b.label} takes a stride every {b.stride_frames:.2f} frames, not between "
+                                 f"{low + 1} and {high - 1}" for b, low, high in blends.between()
+                                 if not stride_between(b.stride_frames, low, high)],
     }
     return {name: limits.get(name, []) for name, ok in evaluation.checks().items() if not ok}
 
