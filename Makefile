@@ -35,8 +35,8 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 # Rebuild the shipped gait set from the three DeepMimic clips its recipe names, then retrain the
-# shipped model on it (5 min 50 s on the README's 2-core machine; it exits 1 while the blend check
-# of issue 15 fails, after writing the model). Both commands are the README's.
+# shipped model on it (5 min 44 s on the README's 2-core machine; training stops at the first
+# checkpoint that passes every check of `bmpuppet evaluate`). Both commands are the README's.
 assets: $(STAMP)
 	test -d $(MOCAP) || { echo "no mocap clips at $(MOCAP); pass MOCAP=/path/to/deepmimic" >&2; exit 2; }
 	$(BIN)/bmpuppet data build $(ASSETS)/gaits.yaml --mocap $(MOCAP) -o $(ASSETS)/gaits.npz --force

@@ -36,19 +36,13 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
     assert model.metadata["gaitset_sha256"] == gaitset_digest(gaitset.names, gaitset.cycles)
 
 
-# The blend check of issue 15 that the shipped model does not meet yet; the README's results
-# say by how much. Nothing else may fail (the filter at every switch phase passes).
-OPEN_CHECKS = {"blends_settle"}
-
-
-def test_shipped_model_meets_every_evaluation_target_but_the_open_ones(shipped):
+def test_shipped_model_meets_every_evaluation_target(shipped):
     """The README's results, as a guard: fit, period, stability, every switch phase settling
-    within 48 frames, the filter, bone lengths and moves, as `bmpuppet evaluate` checks them;
-    the filter at every switch phase; of the blend checks, none fails that the README says passes."""
+    within 48 frames, the filter, bone lengths and moves, the filter at every switch phase and
+    every blend check, as `bmpuppet evaluate` checks them."""
     model, gaitset = shipped
     evaluation = evaluate(model, gaitset.cycles, timed=False)
-    failing = {name for name, ok in evaluation.checks().items() if not ok}
-    assert failing <= OPEN_CHECKS and evaluation.foundation_ratio() < 1
+    assert [name for name, ok in evaluation.checks().items() if not ok] == [] and evaluation.score() < 1
 
 
 def test_generate_on_a_steady_gait_reproduces_its_cycle(shipped, tmp_path, capsys):

@@ -1,6 +1,6 @@
 """Real motion capture end to end: the shipped walk_a with the CMU walk and run of ../shared, in
 one body, trains with the default command to every check of `bmpuppet evaluate` but the blend
-checks of issue 15, which no model meets yet.
+checks, which the default command (no blend stage, `--blend-runs 0`) does not train for.
 
 It trains full-size networks (about 12 minutes on the 2-core machine), so it is marked `slow`
 and runs only when asked: `pytest -m slow tests/test_train_cmu.py` (with ../shared beside the clone).
