@@ -7,11 +7,11 @@ period, for output that does not repeat with a period between the two gaits' per
 between near the middle of the mixture, where a jog lies between a walk and a run), and for
 frames that do not come back to a posture the run showed at that weight before (the
 evaluation's recurrence, which a stride of a fractional number of frames meets and a run that
-slips from its stride now and then does not). What cycle the network settles into is its own. Each pair of gaits has `blend_runs` runs that go on from
-where they got to in the previous epoch, each at a weight drawn from its own stratum of (0, 1)
-and held for `blend_hold_epochs` epochs: the cycle a blend keeps for thousands of frames is then
-trained, as for a gait, where a weight drawn afresh every epoch trains only the first frames
-after a change of weight.
+slips from its stride now and then does not). What cycle the network settles into is its own.
+Each pair of gaits has `blend_runs` runs that go on from where they got to in the previous
+epoch, each at a weight drawn from its own stratum of (0, 1) and held for `blend_hold_epochs`
+epochs: the cycle a blend keeps for thousands of frames is then trained, as for a gait, where a
+weight drawn afresh every epoch trains only the first frames after a change of weight.
 """
 
 from __future__ import annotations
@@ -73,7 +73,8 @@ class BlendRuns:
 
     def penalty(self, shown, outputs, hidden_states, filt):
         """Bodily and rhythmic cost of the blend runs: `shown` (B, 30) the frame before each run,
-        `outputs` (B, T, 30) raw, `hidden_states` (B, T, hidden); keeps the last states."""
+        `outputs` (B, T, 30) raw, `hidden_states` (B, T, hidden); keeps the last states, and the
+        outputs since the weight was drawn (up to RECURRENCE_FRAMES) for the recurrence cost."""
         torch, config, body = self.torch, self.config, self.body
         self.states = hidden_states[:, -1].detach()
         frames = torch.cat([shown[:, None], outputs], dim=1)
