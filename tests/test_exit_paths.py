@@ -55,11 +55,17 @@ def server():
 class AtTerminal:
     """A bmpuppet command whose stdin, stdout and stderr are a pseudo-terminal."""
 
-    def __init__(self, *args: str) -> None:
+    def __init__(self, *args: str, sigint: signal.Handlers = signal.SIG_DFL) -> None:
+        """`sigint`: how the command inherits SIGINT; at a terminal it is SIG_DFL, while a job a
+        script starts with & inherits SIG_IGN (as this suite does when it runs in the background)."""
         self.leader, self.follower = os.openpty()
         self.mode = termios.tcgetattr(self.follower)
-        self.proc = subprocess.Popen([*BMPUPPET, *args], stdin=self.follower, stdout=self.follower,
-                                     stderr=self.follower, close_fds=True)
+        inherited = signal.signal(signal.SIGINT, sigint)
+        try:
+            self.proc = subprocess.Popen([*BMPUPPET, *args], stdin=self.follower, stdout=self.follower,
+                                         stderr=self.follower, close_fds=True)
+        finally:
+            signal.signal(signal.SIGINT, inherited)
         self.screen = PtyReader(self.leader)
 
     def type(self, text: str) -> None:
@@ -218,11 +224,17 @@ CALIBRATE_EXITS = {
 }
 
 
-@pytest.mark.parametrize("way_out", CALIBRATE_EXITS)
-def test_every_way_out_of_calibrate_is_safe(way_out, server, tmp_path):
+# Each way out as from a terminal; and Ctrl-C once more in a session started as a job of a script
+# (SIGINT inherited ignored), which without its own handler would wait at the prompt.
+CALIBRATE_CASES = [pytest.param(way, signal.SIG_DFL, id=way) for way in CALIBRATE_EXITS] + [
+    pytest.param("Ctrl-C in a test move", signal.SIG_IGN, id="Ctrl-C in a test move, SIGINT inherited ignored")]
+
+
+@pytest.mark.parametrize(("way_out", "sigint"), CALIBRATE_CASES)
+def test_every_way_out_of_calibrate_is_safe(way_out, sigint, server, tmp_path):
     act, code, words = CALIBRATE_EXITS[way_out]
     output = tmp_path / "puppet.yaml"
-    terminal = AtTerminal("calibrate", "--port", server.path, "-o", str(output))
+    terminal = AtTerminal("calibrate", "--port", server.path, "-o", str(output), sigint=sigint)
     try:
         act(server, terminal)
         assert terminal.finish() == code, terminal.screen.text[-3000:]

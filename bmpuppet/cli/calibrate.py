@@ -68,12 +68,16 @@ class SessionSignalled(BmpuppetError):
 @contextmanager
 def _signals_end_the_session() -> Iterator[None]:
     """SIGTERM and SIGHUP raise SessionSignalled, so the session's torque off runs, as for
-    Ctrl-C (KeyboardInterrupt), instead of the process dying with a servo powered."""
+    Ctrl-C (KeyboardInterrupt), instead of the process dying with a servo powered. Ctrl-C raises
+    KeyboardInterrupt even where SIGINT came in ignored (a job a script started with &, which
+    Python then leaves ignored), as it stops `run`: a session that holds a servo's torque on must
+    end when asked."""
     def stop(signum: int, frame: FrameType | None) -> None:
         error = SessionSignalled(f"{signal.Signals(signum).name} received; torque is off and nothing was written")
         error.exit_code = 128 + signum
         raise error
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:
