@@ -76,8 +76,8 @@ def _signals_end_the_session() -> Iterator[None]:
         error = SessionSignalled(f"{signal.Signals(signum).name} received; torque is off and nothing was written")
         error.exit_code = 128 + signum
         raise error
-    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
-    previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+    handlers = {signal.SIGTERM: stop, signal.SIGHUP: stop, signal.SIGINT: signal.default_int_handler}
+    previous = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
     try:
         yield
     finally:

@@ -49,6 +49,12 @@ REPEAT_TOLERANCE = 1e-4
 RECURRENCE_FRAMES = 720  # 30 s at 24 fps
 
 
+def recurrence_gap(first_cycle: int, second_cycle: int) -> int:
+    """How many frames back a blend of two gaits (cycles of these lengths) may first come back
+    to a posture: half the shorter cycle, rounded up; nearer frames are neighbours, not returns."""
+    return -(-min(first_cycle, second_cycle) // 2)
+
+
 def blend_weights(step: float) -> list[float]:
     """Every multiple of `step` strictly between 0 and 1 (rounded, so that 0.5 stays 0.5), the
     weights `evaluate --blend-step` measures."""
@@ -183,9 +189,11 @@ class BlendEvaluation:
 
     def describe(self) -> list[str]:
         lines = [f"blend from rest, last {BLEND_WINDOW} of {BLEND_WARMUP + BLEND_WINDOW} frames"
-                 f"            period  frames/stride  repeat MSE  recurs MSE  bone err  largest move / limit (m)  stride (m)"]
+                 "            period  frames/stride  repeat MSE  recurs MSE  bone err"
+                 "  largest move / limit (m)  stride (m)"]
         for b in self.blends:
-            lines.append(f"{b.label:30} {b.period:6d}  {b.stride_frames:13.2f}  {b.repeat_error:10.2e}  {b.recurrence_error:10.2e}  {b.bone_error:8.3f}  "
+            lines.append(f"{b.label:30} {b.period:6d}  {b.stride_frames:13.2f}  {b.repeat_error:10.2e}  "
+                         f"{b.recurrence_error:10.2e}  {b.bone_error:8.3f}  "
                          f"{b.largest_move:.3f} / {b.move_limit:.3f}            {b.stride:.3f}")
         lines.append("gaits on the network: " + ", ".join(
             f"{g.name} period {g.period} ({g.stride_frames:.2f} frames a stride) stride {g.stride:.3f} "
@@ -231,7 +239,7 @@ def evaluate_blends(model: Model, cycles: Mapping[str, np.ndarray],
             pure.append(PureGait(first, len(metres[first]), period, frames, gait_stride, stride(metres[first])))
             continue
         reference = (1.0 - weight) * lengths[first] + weight * lengths[second]
-        gap = -(-min(len(metres[first]), len(metres[second])) // 2)
+        gap = recurrence_gap(len(metres[first]), len(metres[second]))
         blends.append(BlendReport(
             first=first, second=second, weight=weight, period=period, repeat_error=repeat_error,
             stride_frames=frames,

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES
+from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES, recurrence_gap
 from bmpuppet.network.training.body import BodyLimits
 from bmpuppet.network.training.config import TrainConfig
 
@@ -41,7 +41,7 @@ class BlendRuns:
         self.strata = torch.tensor([float(k) for _ in pairs for k in range(config.blend_runs)])
         self.states = None
         self.weights = torch.zeros(len(self.pairs))
-        self.gaps = [-(-min(self.lengths[a], self.lengths[b]) // 2) for a, b in self.pairs]
+        self.gaps = [recurrence_gap(self.lengths[a], self.lengths[b]) for a, b in self.pairs]
         self.past = None  # (B, frames, 30) raw outputs of the runs since their weight was drawn, detached
         self.epochs = 0
 
@@ -73,8 +73,8 @@ class BlendRuns:
 
     def penalty(self, shown, outputs, hidden_states, filt):
         """Bodily and rhythmic cost of the blend runs: `shown` (B, 30) the frame before each run,
-        `outputs` (B, T, 30) raw, `hidden_states` (B, T, hidden); keeps the last states, and the
-        outputs since the weight was drawn (up to RECURRENCE_FRAMES) for the recurrence cost."""
+        `outputs` (B, T, 30) raw, `hidden_states` (B, T, hidden); keeps the last states, and, with a
+        recurrence cost, the outputs since the weight was drawn (up to RECURRENCE_FRAMES)."""
         torch, config, body = self.torch, self.config, self.body
         self.states = hidden_states[:, -1].detach()
         frames = torch.cat([shown[:, None], outputs], dim=1)
@@ -87,10 +87,11 @@ class BlendRuns:
         repeat = self._repeat_errors(outputs[:, config.grace:]).mean()
         cost = (config.blend_bone_weight * stretched + config.blend_move_weight * too_fast
                 + config.blend_repeat_weight * repeat)
-        if self.past is not None and config.blend_recurrence_weight:
-            cost = cost + config.blend_recurrence_weight * self._recurrence_errors(outputs).mean()
-        past = outputs.detach() if self.past is None else torch.cat([self.past, outputs.detach()], dim=1)
-        self.past = past[:, -RECURRENCE_FRAMES:]
+        if config.blend_recurrence_weight:
+            if self.past is not None:
+                cost = cost + config.blend_recurrence_weight * self._recurrence_errors(outputs).mean()
+            past = outputs.detach() if self.past is None else torch.cat([self.past, outputs.detach()], dim=1)
+            self.past = past[:, -RECURRENCE_FRAMES:]
         return cost
 
     def _recurrence_errors(self, outputs):
