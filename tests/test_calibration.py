@@ -263,13 +263,14 @@ def test_default_gaits_fit_inside_the_example_puppet_at_their_tempo():
     example puppet's limits and speed caps untouched; at tempo 1 the faster gaits would be capped."""
     from bmpuppet.assets import DEFAULT_GAITSET
     from bmpuppet.motion.gaitset import load_gaitset
-    from bmpuppet.puppet.gait_fit import fit_tempo, speed_limits
+    from bmpuppet.puppet.gait_fit import fit_tempo
+    from bmpuppet.puppet.servo_figures import servo_figures
     from bmpuppet.puppet.kinematics import cycle_ranges, joint_angles
     cal = load_calibration(EXAMPLE_CALIBRATION)
     gaitset = load_gaitset(DEFAULT_GAITSET)
     for name, cycle in gaitset.cycles.items():
         peaks = {joint: r.top_speed_dps for joint, r in cycle_ranges(cycle, gaitset.fps).items()}
-        tempo = fit_tempo(speed_limits(cal), peaks).tempo
+        tempo = fit_tempo(servo_figures(cal).speed_limits(cal), peaks).tempo
         angles = joint_angles(np.concatenate([cycle, cycle, cycle[:1]]))
         for played_at, expect_caps in ((0.999 * tempo, False), (1.0, tempo < 1.0)):
             frames = np.arange(0.0, len(angles) - 1, played_at)
@@ -305,7 +306,8 @@ def test_cli_draws_the_puppet_png_and_keeps_an_existing_file(tmp_path, capsys):
 
 def test_misfits_name_the_joint_and_what_would_be_clamped(tmp_path, capsys):
     from bmpuppet.cli import main
-    from bmpuppet.puppet.gait_fit import TempoFit, fit_tempo, range_misfits, speed_limits
+    from bmpuppet.puppet.gait_fit import TempoFit, fit_tempo, range_misfits
+    from bmpuppet.puppet.servo_figures import servo_figures
     from bmpuppet.puppet.kinematics import JointRange
     cal = parse_calibration(GOOD)
     ranges = {name: JointRange(0.0, 1.0, 10.0) for name in JOINT_NAMES}
@@ -313,9 +315,10 @@ def test_misfits_name_the_joint_and_what_would_be_clamped(tmp_path, capsys):
     ranges["knee_r"] = JointRange(-7.0, 95.0, 500.0)
     assert range_misfits(cal, ranges) == ["knee_r reaches -7.0 degrees, below min_deg -5",
                                           "knee_r reaches 95.0 degrees, above max_deg 80"]
-    fit = fit_tempo(speed_limits(cal), {name: r.top_speed_dps for name, r in ranges.items()})
+    limits = servo_figures(cal).speed_limits(cal)
+    fit = fit_tempo(limits, {name: r.top_speed_dps for name, r in ranges.items()})
     assert (fit.tempo, fit.joint) == (pytest.approx(300 / 500), "knee_r")
-    assert fit_tempo(speed_limits(cal), {name: 10.0 for name in JOINT_NAMES}) == TempoFit(1.0, None)
+    assert fit_tempo(limits, {name: 10.0 for name in JOINT_NAMES}) == TempoFit(1.0, None)
     tight = tmp_path / "tight.yaml"
     tight.write_text(GOOD)                     # max_deg 60 at the hips: the run (90) does not fit
     assert main(["check-calibration", str(tight), "--gaits"]) == 1
@@ -323,7 +326,7 @@ def test_misfits_name_the_joint_and_what_would_be_clamped(tmp_path, capsys):
     assert "does not fit: hip_r reaches 89" in out and "some gaits would be clamped" in out
     assert main(["check-calibration", str(EXAMPLE_CALIBRATION), "--gaits"]) == 0
     out = capsys.readouterr().out
-    assert "every gait fits" in out and out.count("fits at tempo") == 3
+    assert "every gait fits" in out and out.count("fits the speed limits at tempo") == 3
     slow = tmp_path / "slow.yaml"                # 40 deg/s at the knees: the run would need tempo < 0.25
     slow.write_text(GOOD.replace("max_deg: 60", "max_deg: 100").replace("max_speed_dps: 300", "max_speed_dps: 40"))
     assert main(["check-calibration", str(slow), "--gaits"]) == 1

@@ -139,7 +139,8 @@ class EmulatedPortHandler:
 
 def open_emulated_bus(ids: Iterable[int], model: str | Mapping[int, str] = "xl430-w250", baud: int = 1_000_000,
                       clock: Clock = time.monotonic, voltage: float | None = None,
-                      faults: FaultPlan | None = None, follower: FollowerFactory = MotorFollower,
+                      faults: FaultPlan | None = None,
+                      follower: FollowerFactory | Mapping[int, FollowerFactory] = MotorFollower,
                       load: LoadModel | None = None) -> tuple[DynamixelBus, EmulatedChain]:
     """An open DynamixelBus talking in-process to a fresh emulated chain: (bus, chain).
 

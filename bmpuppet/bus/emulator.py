@@ -35,13 +35,15 @@ class EmulatedChain:
 
     `model` names one model for all servos or maps each ID to its own (a mixed chain);
     `voltage` is the supply voltage of all (default: each model's recommended one); `follower`
-    makes what moves each servo's shaft (`bmpuppet.bus.follower`); `load`, when given, says
+    makes what moves each servo's shaft (`bmpuppet.bus.follower`), one for all or one per ID
+    (each joint's own measured motor); `load`, when given, says
     what each shaft carries in the pose the chain is in, asked whenever bytes arrive.
     """
 
     def __init__(self, ids: Iterable[int], model: str | Mapping[int, str] = "xl430-w250",
                  clock: Clock = time.monotonic, baud: int = 1_000_000, wire_timing: bool = False,
-                 voltage: float | None = None, follower: FollowerFactory = MotorFollower,
+                 voltage: float | None = None,
+                 follower: FollowerFactory | Mapping[int, FollowerFactory] = MotorFollower,
                  load: LoadModel | None = None):
         ids = list(ids)
         if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= protocol.MAX_ID for i in ids):
@@ -63,7 +65,10 @@ class EmulatedChain:
                 check_voltage(name.strip().lower(), voltage)
         self.clock = clock
         self.faults: FaultInjector | None = None
-        self.servos = [EmulatedServo(i, models[i], clock, index, self.lock, voltage=voltage, follower=follower)
+        followers = dict(follower) if isinstance(follower, Mapping) else {i: follower for i in ids}
+        if set(followers) != set(ids):
+            raise InputError(f"give a follower for every servo ID {ids}, got followers for {sorted(followers)}")
+        self.servos = [EmulatedServo(i, models[i], clock, index, self.lock, voltage=voltage, follower=followers[i])
                        for i in sorted(ids)]
         self.load = load
         self.line_baud = baud

@@ -32,12 +32,13 @@ STALL_FRACTION = 0.05    # below this fraction of the no-load speed toward the r
 
 
 class MotorFollower:
-    """One servo's motor, controller state and overload detection."""
+    """One servo's motor (`params`: the e-Manual's for its model and voltage unless given, as
+    `motor_params.identified_params` gives a measured one), controller state and overload detection."""
 
     reference_speed_cap = math.inf    # the profile is the firmware's; the motor alone limits the speed
 
-    def __init__(self, model: ServoModel, voltage: float) -> None:
-        self.params = motor_params(model.name, voltage)
+    def __init__(self, model: ServoModel, voltage: float, params: MotorParams | None = None) -> None:
+        self.params = params or motor_params(model.name, voltage)
         self.voltage = voltage
         self.position = 0.0      # ticks
         self.velocity = 0.0      # ticks/s

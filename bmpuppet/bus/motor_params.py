@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from bmpuppet.bus.motion_profile import rpm_to_ticks_per_s
 from bmpuppet.errors import InputError
@@ -179,29 +179,18 @@ def stall_torque(model: str, volts: float) -> float:
     return p.kt * volts / p.resistance - p.coulomb
 
 
-def stiffness(model: str, volts: float, p_gain: int) -> float:
-    """Newton-metres per radian the position controller pushes back with, below saturation."""
-    p = motor_params(model, volts)
+def stiffness(model: str, volts: float, p_gain: int, params: MotorParams | None = None) -> float:
+    """Newton-metres per radian the position controller pushes back with, below saturation
+    (`params`: another motor of the model than the e-Manual's, `identified_params`)."""
+    p = params or motor_params(model, volts)
     return p.kt * volts * (p_gain / p.spec.p_divisor) * TICKS_PER_RAD / (FULL_PWM * p.resistance)
-
-
-def steady_lag(model: str, volts: float, p_gain: int, speed: float, load_torque: float = 0.0) -> float:
-    """Radians a shaft turning steadily at `speed` (rad/s) against `load_torque` (N m) stays
-    behind its reference: the error whose torque meets back-EMF, friction and the load; infinite
-    when even full duty cannot (the motor cannot turn that fast under that load)."""
-    p = motor_params(model, volts)
-    w = abs(speed)
-    torque = (p.kt * p.ke / p.resistance + p.viscous) * w + p.coulomb + abs(load_torque)
-    if torque > p.kt * volts / p.resistance:
-        return math.inf
-    return torque / stiffness(model, volts, p_gain)
 
 
 def ramp_lag_seconds(model: str, volts: float, p_gain: int) -> float:
     """Seconds a shaft following a ramp at any speed below saturation stays behind it, friction's
     constant offset aside: the lag whose P torque meets back-EMF and viscous friction,
-    (kt ke / R + b) / K with K the controller's stiffness (`steady_lag` at speed w is
-    w times this plus Coulomb's offset)."""
+    (kt ke / R + b) / K with K the controller's stiffness (a shaft turning steadily at w lags w
+    times this plus Coulomb's offset f_c / K)."""
     p = motor_params(model, volts)
     return (p.kt * p.ke / p.resistance + p.viscous) / stiffness(model, volts, p_gain)
 
@@ -214,3 +203,26 @@ def velocity_feedforward(model: str, volts: float) -> float:
     p = motor_params(model, volts)
     volts_per_tick_per_s = (p.ke + p.resistance * p.viscous / p.kt) / TICKS_PER_RAD
     return 4 * volts_per_tick_per_s * FULL_PWM / volts / CONTROL_PERIOD_S
+
+
+def identified_params(model: str, volts: float, p_gain: int, time_constant_s: float,
+                      top_speed_dps: float) -> MotorParams:
+    """The motor of `model` at `volts` that lags a ramp by at least `time_constant_s` under
+    Position P Gain `p_gain` and turns at most `top_speed_dps` with no load: what `identify`
+    measured on a servo, so that an emulated joint is never kinder than the one measured.
+
+    Only the back-EMF constant ke moves; the winding, the torque constant (so the stall torque,
+    which nothing measured), the friction and the armature stay the model's. Under the controller
+    the two figures are nearly one: a ramp lags (ke + b R / kt) / (V g) seconds and the no-load
+    speed is (V - R f_c / kt) / (ke + b R / kt), with g the duty a radian of error asks for, so
+    their product is fixed by friction alone and solving for both would amplify each figure's
+    fit error many times. ke is therefore the larger of the two that give each figure: the
+    measured lag and a top speed no higher than measured, or a slower top speed and the
+    measured lag exceeded, whichever the measurement says is the weaker servo."""
+    p = motor_params(model, volts)
+    ratio = p.resistance / p.kt
+    duty_per_rad = (p_gain / p.spec.p_divisor) * TICKS_PER_RAD / FULL_PWM
+    top = math.radians(top_speed_dps)
+    for_lag = time_constant_s * volts * duty_per_rad - p.viscous * ratio
+    for_speed = (volts - ratio * p.coulomb) / top - p.viscous * ratio
+    return replace(p, ke=max(for_lag, for_speed))

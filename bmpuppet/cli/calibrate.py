@@ -17,16 +17,19 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from bmpuppet.errors import BmpuppetError, InputError, OverwriteError
-
 if TYPE_CHECKING:
     from bmpuppet.bus.base import ServoBus
     from bmpuppet.puppet.calibration import Calibration
     from bmpuppet.puppet.identified import Identified
     from bmpuppet.puppet.identify_session import Clocked
 
+from bmpuppet.control.tracking import DEFAULT_MAX_TRACKING_DEG
+from bmpuppet.errors import BmpuppetError, InputError, OverwriteError
+from bmpuppet.markers import JOINT_NAMES
+
 DEFAULT_BAUD = 1_000_000
 DEFAULT_MODEL = "xl430-w250"
+LAPS = 4                # a gait cycle tiled this often: a tracking forecast's first second is its warm-up
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -72,6 +75,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="also show each gait's joint ranges, peak speeds against max_speed_dps and the tempo "
                             "at which it fits (exit 1 when a range leaves the limits or the tempo would be "
                             "below 0.25); without NPZ the shipped gait set")
+    check.add_argument("--max-tracking-deg", type=float, default=DEFAULT_MAX_TRACKING_DEG, metavar="DEG",
+                       help="with --gaits: the tracking bound auto tempo keeps each gait's predicted tracking p99 "
+                            f"within, as in run (default {DEFAULT_MAX_TRACKING_DEG:g})")
     check.set_defaults(handler=_check)
 
     draw = subparsers.add_parser("draw-puppet", help="PNG drawing of a puppet: joints, servo IDs, positive directions")
@@ -137,15 +143,21 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 def _identify_bus(args: argparse.Namespace, cal: Calibration, volts: float) -> tuple[ServoBus, Clocked]:
     """The bus of `identify` and the clock it runs on: the port on the wall clock, or the emulated
-    chain (loaded with the calibration's masses, at `volts`) on a virtual clock."""
+    chain (loaded with the calibration's masses, at `volts`, its servos the identified ones where
+    the calibration has them at that supply) on a virtual clock."""
     from bmpuppet.puppet.identify_session import Clocked
     if not args.mock:
         return open_bus(args.port, cal.baud), Clocked()
+    from dataclasses import replace
+
     from bmpuppet.bus.emulated_port import open_emulated_bus
     from bmpuppet.control.loop import VirtualClock
     from bmpuppet.puppet.joint_loads import load_model
+    from bmpuppet.puppet.servo_figures import servo_figures
     clock = VirtualClock()
-    bus, _ = open_emulated_bus(cal.servo_ids, cal.model, cal.baud, clock=clock.now, voltage=volts, load=load_model(cal))
+    at_volts = replace(cal, supply_voltage=volts)
+    bus, _ = open_emulated_bus(cal.servo_ids, cal.model, cal.baud, clock=clock.now, voltage=volts, load=load_model(cal),
+                               follower=servo_figures(at_volts).followers(at_volts))
     return bus, Clocked(clock.now, clock.advance)
 
 
@@ -213,37 +225,60 @@ def _check(args: argparse.Namespace) -> int:
               f"max {joint.max_speed_dps:g} deg/s")
     print("  masses: " + ("; ".join(cal.masses.lines()) if cal.masses else
                           "none given: the emulated joints carry no weight (add a masses section)"))
-    return _check_gaits(cal, args.gaits) if args.gaits else 0
+    return _check_gaits(cal, args.gaits, args.max_tracking_deg) if args.gaits else 0
 
 
-def _check_gaits(cal: Calibration, which: str) -> int:
+def _check_gaits(cal: Calibration, which: str, max_tracking_deg: float) -> int:
+    import numpy as np
+
     from bmpuppet.assets import DEFAULT_GAITSET
+    from bmpuppet.control.lead import choose_lead
+    from bmpuppet.control.tempo import Tempo
+    from bmpuppet.control.tracking_forecast import TrackingForecast
     from bmpuppet.motion.gaitset import load_gaitset
-    from bmpuppet.control.tracking import DEFAULT_MAX_TRACKING_DEG
-    from bmpuppet.puppet.gait_fit import MIN_TEMPO, fit_tempo, range_misfits, speed_limits
-    from bmpuppet.puppet.gait_load import advised_torque, gait_demands, lag_notes, torque_misfits
+    from bmpuppet.puppet.gait_fit import MIN_TEMPO, fit_tempo, range_misfits
+    from bmpuppet.puppet.gait_load import advised_torque, peak_torques, torque_misfits
     from bmpuppet.puppet.kinematics import cycle_ranges, joint_angles
+    from bmpuppet.puppet.servo_figures import servo_figures
+    if not max_tracking_deg > 0:
+        raise InputError(f"--max-tracking-deg must be above 0, got {max_tracking_deg:g}")
     gaitset = load_gaitset(DEFAULT_GAITSET if which == "default" else which)
-    limits = speed_limits(cal)
+    figures = servo_figures(cal)
+    limits = figures.speed_limits(cal)
+    lead = choose_lead(cal, None, "motor", gaitset.fps, figures)
+    forecast = TrackingForecast(cal, figures, lead, gaitset.fps)
+    auto = Tempo(None, np.array(list(limits.values())), gaitset.fps, forecast, max_tracking_deg)
+    print(figures.describe())
+    print(f"tempo auto with the {lead.describe()}, predicted tracking p99 within --max-tracking-deg "
+          f"{max_tracking_deg:g}:")
     fits = True
     for gait, cycle in gaitset.cycles.items():
         ranges = cycle_ranges(cycle, gaitset.fps)
         fit = fit_tempo(limits, {name: r.top_speed_dps for name, r in ranges.items()})
         print(f"{gait}: " + "  ".join(f"{name} {r.low:.1f}..{r.high:.1f}" for name, r in ranges.items()))
-        print("  peak deg/s at tempo 1 / max_speed_dps: " + "  ".join(
+        print("  peak deg/s at tempo 1 / limit: " + "  ".join(
             f"{name} {r.top_speed_dps:.0f}/{limits[name]:g}" for name, r in ranges.items()))
         slowest = f", set by {fit.joint}" if fit.joint else ""
-        print(f"  fits at tempo {fit.tempo:.2f}{slowest}")
-        demands = gait_demands(cal, joint_angles(cycle), gaitset.fps, min(fit.tempo, 1.0))
-        if demands:
-            print(f"  at that tempo, peak torque N m / {advised_torque(cal):.2f} advised, lag deg: " + "  ".join(
-                f"{name} {d.torque:.2f} {d.lag_deg:.1f}" for name, d in demands.items()))
-        for note in lag_notes(gait, demands, DEFAULT_MAX_TRACKING_DEG):
-            print(f"  warning: {note}")
-        problems = range_misfits(cal, ranges) + torque_misfits(cal, gait, demands)
-        if fit.tempo < MIN_TEMPO:
-            problems.append(f"{fit.joint} needs tempo {fit.tempo:.2f}, below {MIN_TEMPO}: raise its max_speed_dps "
-                            "(a faster servo or a higher supply voltage)")
+        print(f"  fits the speed limits at tempo {fit.tempo:.2f}{slowest}")
+        angles = joint_angles(cycle)
+        choice = auto.choose(np.tile(angles, (LAPS, 1)))
+        print(f"  tempo auto {choice.tempo:.2f}: {choice.reasons()}")
+        p99 = forecast.p99(np.tile(angles, (LAPS, 1)), choice.tempo)
+        print(f"  predicted tracking p99 deg at {choice.tempo:.2f}: " + "  ".join(
+            f"{name} {value:.1f}" for name, value in zip(JOINT_NAMES, p99)))
+        torques = peak_torques(cal, angles, gaitset.fps, min(choice.tempo, 1.0))
+        if torques:
+            print(f"  at that tempo, peak torque N m / {advised_torque(cal):.2f} advised: " + "  ".join(
+                f"{name} {torque:.2f}" for name, torque in torques.items()))
+        problems = range_misfits(cal, ranges) + torque_misfits(cal, gait, torques)
+        if choice.tempo < MIN_TEMPO:
+            joint = fit.joint if fit.tempo <= choice.tempo else choice.tracking.joint
+            problems.append(f"{joint} needs tempo {choice.tempo:.2f}, below {MIN_TEMPO}: raise its max_speed_dps "
+                            "(a faster servo or a higher supply voltage), or allow more --max-tracking-deg")
+        if choice.tracking is not None and choice.tracking.out_of_reach:
+            problems.append(f"{choice.tracking.joint}'s predicted tracking p99 stays above --max-tracking-deg "
+                            f"{max_tracking_deg:g} at any tempo (its sag and friction): a run warns of it all "
+                            "through; allow more, or lighten the limb")
         for problem in problems:
             fits = False
             print(f"  does not fit: {problem}")

@@ -15,7 +15,8 @@ and viscous friction at the reference's speed (bus.motor_params.velocity_feedfor
 term needs a smaller error to move the shaft and the servo follows a fast reversal the position
 lead alone could not (a pose sent ahead is still a pose the servo must catch up with). It then
 takes each joint's lead from a short simulation of its servo's model at start (`servo_lag`: the
-DC motor of bus.motor under the firmware's profile and PID with the gains the servos hold, that
+DC motor of bus.motor, with the figures `identify` measured where the calibration has them
+(puppet.servo_figures), under the firmware's profile and PID with the gains the servos hold, that
 feedforward among them), measured as tracking is measured; `off` is neither; a number of
 milliseconds is the same lead for every joint, without feedforward. The closed form for the
 motor alone, a ramp followed (kt ke / R + b) / K seconds behind (bus.motor_params
@@ -33,15 +34,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from bmpuppet.bus.control_table import MODELS
-from bmpuppet.bus.follower import Drive, JointLoad
-from bmpuppet.bus.motion_profile import Reference, profile_for
-from bmpuppet.bus.motor import MotorFollower
-from bmpuppet.bus.motor_params import motor_params, velocity_feedforward
-from bmpuppet.control.safety import profile_velocity
+from bmpuppet.bus.motor_params import MotorParams, motor_params, velocity_feedforward
+from bmpuppet.control.servo_model import follow_goals
 from bmpuppet.errors import InputError
 from bmpuppet.markers import JOINT_NAMES
 from bmpuppet.puppet.calibration import DEG_PER_TICK, Calibration, to_ticks
-from bmpuppet.puppet.joint_loads import joint_loads
+from bmpuppet.puppet.servo_figures import ServoFigures, servo_figures
 
 MAX_LEAD_MS = 250.0     # a fixed lead beyond this sends goals of a pose the servo has no reason to be at
 LAG_SPEED_SHARE = 0.5   # auto measures each servo's lag at half its max_speed_dps: the lag varies
@@ -52,8 +50,6 @@ FEEDFORWARD_SHARE = 0.3  # of the full velocity feedforward: the profile runs ea
                          # reference's velocity is mostly above the motion's and the full gain pushes the
                          # shaft past it. On the example puppet 0.18-0.43 halve every joint's p99 alike
                          # (elbow_l 0.39 of off), the full gain brings shoulder_l to 0.45
-_GAINS = ("Position P Gain", "Position I Gain", "Position D Gain", "Feedforward 1st Gain", "Feedforward 2nd Gain",
-          "PWM Limit")
 
 
 def parse_lead(text: str) -> float | None:
@@ -156,8 +152,10 @@ def meant_goal(cal: Calibration) -> MeantGoal:
     return meant
 
 
-def choose_lead(cal: Calibration, fixed_ms: float | None, dynamics: str, fps: float) -> Lead:
-    """The run's lead: `fixed_ms` for every joint, or auto (None) from each servo's model."""
+def choose_lead(cal: Calibration, fixed_ms: float | None, dynamics: str, fps: float,
+                figures: ServoFigures | None = None) -> Lead:
+    """The run's lead: `fixed_ms` for every joint, or auto (None) from each servo's model, the
+    identified one where the calibration has it (`figures`, default puppet.servo_figures)."""
     if fixed_ms is not None:
         return Lead.fixed(fixed_ms)
     if dynamics == "ideal":
@@ -168,9 +166,10 @@ def choose_lead(cal: Calibration, fixed_ms: float | None, dynamics: str, fps: fl
     except InputError as exc:
         return Lead(np.zeros(len(JOINT_NAMES)), "auto", (f"lead auto: 0 ms, the servos' lag is unknown ({exc}); "
                                                          "give --lead MS to send goals ahead",))
+    figures = figures or servo_figures(cal)
     feedforward = feedforward_gain(cal)
-    return Lead(np.array([servo_lag(cal, name, fps, feedforward) for name in JOINT_NAMES]), "auto",
-                feedforward_1st=feedforward)
+    return Lead(np.array([servo_lag(cal, name, fps, feedforward, figures.params[name]) for name in JOINT_NAMES]),
+                "auto", feedforward_1st=feedforward)
 
 
 def feedforward_gain(cal: Calibration) -> int:
@@ -181,27 +180,13 @@ def feedforward_gain(cal: Calibration) -> int:
     return int(min(register.hi or 0, round(FEEDFORWARD_SHARE * full)))
 
 
-def servo_lag(cal: Calibration, joint: str, fps: float, feedforward_1st: int = 0,
+def servo_lag(cal: Calibration, joint: str, fps: float, feedforward_1st: int = 0, params: MotorParams | None = None,
               seconds: float = SIM_SECONDS) -> float:
-    """Seconds joint `joint`'s servo stays behind a ramp at LAG_SPEED_SHARE of its max_speed_dps
-    sent as the loop sends it (a goal a tick, the calibration's Profile Velocity, the model's
-    default gains but `feedforward_1st`, the inertia the joint swings at the rest pose), measured
-    as the loop measures tracking: present position a tick after a goal against that goal,
-    averaged over the second half of `seconds` (after the start's transient)."""
-    model = MODELS[cal.model]
-    follower = MotorFollower(model, cal.supply_voltage)
-    gains = {name: model.reg(name).default for name in _GAINS} | {"Feedforward 1st Gain": feedforward_1st}
-    drive = Drive(*(gains[name] for name in _GAINS), None)
-    rest = np.array([cal.rest_pose[name] for name in JOINT_NAMES])
-    inertia = joint_loads(rest, cal.segments, cal.masses)[1][JOINT_NAMES.index(joint)] if cal.masses else 0.0
-    load = JointLoad(0.0, float(inertia))
+    """Seconds joint `joint`'s servo (motor `params`, the model's by default; control.servo_model)
+    stays behind a ramp at LAG_SPEED_SHARE of its max_speed_dps, measured as the loop measures
+    tracking: present position a tick after a goal against that goal, averaged over the second
+    half of `seconds` (after the start's transient)."""
     speed = LAG_SPEED_SHARE * cal.joints[joint].max_speed_dps / DEG_PER_TICK      # ticks/s
-    reference, period, ticks = Reference(0.0), 1.0 / fps, max(4, round(seconds * fps))
-    behind = []
-    for k in range(ticks):
-        goal = float(round(speed * k * period))
-        profile = profile_for(profile_velocity(cal), 0, follower.reference_speed_cap, goal - reference.position)
-        follower.follow(reference, goal, profile, drive, load, period)
-        if k >= ticks // 2:
-            behind.append(speed * k * period - follower.position)
+    ramp = speed * np.arange(max(4, round(seconds * fps))) / fps
+    behind = (ramp - follow_goals(cal, joint, np.round(ramp), fps, feedforward_1st, params))[len(ramp) // 2:]
     return max(0.0, float(np.mean(behind)) / speed)

@@ -26,6 +26,7 @@ from bmpuppet.puppet.calibration import DEG_PER_TICK, Calibration, TickMapper, l
 from bmpuppet.errors import InputError
 from bmpuppet.control.commands import CommandInput, Quit
 from bmpuppet.puppet.kinematics import AngleTracker
+from bmpuppet.puppet.servo_figures import servo_figures
 from bmpuppet.control.loop import FPS, Clock, PoseSource, RealClock, Scheduler, Telemetry, TickWork, VirtualClock
 from bmpuppet.control.observers import BusWatch, Findings, Observer
 from bmpuppet.control.run_state import RunState, run_ticks
@@ -37,6 +38,7 @@ from bmpuppet.schedule import ScheduleEntry, check_gaits, parse_schedule
 from bmpuppet.control.steering import OscillatorSource, Steering
 from bmpuppet.control.lead import Lead, choose_lead, meant_goal
 from bmpuppet.control.tempo import Tempo, check_tempo
+from bmpuppet.control.tracking_forecast import TrackingForecast
 from bmpuppet.control.tracking import DEFAULT_MAX_TRACKING_DEG, GoalSpeeds, TrackingError, TrackingMonitor
 from bmpuppet.markers import JOINT_NAMES
 from bmpuppet.stops import Stop, StopCause
@@ -94,6 +96,7 @@ class RunSummary:
     tracking: TrackingMonitor | None = None
     tempo: Tempo | None = None
     lead: Lead | None = None
+    servo_figures: str | None = None                    # whose figures the lead and the tempo rest on
     goal_speeds: GoalSpeeds | None = None
     rate: float = FPS                                   # ticks a second, for the times in the summary
 
@@ -127,8 +130,12 @@ class RunSummary:
             lines.append(self.goal_speeds.line())
         if self.tempo is not None:
             lines.append(tempo_sentence(self.tempo))
+            lines += [f"  {label} {choice.tempo:.2f}: {choice.reasons()}"
+                      for label, choice in self.tempo.choices.items()]
         if self.lead is not None:
             lines.append(self.lead.sentence())
+        if self.servo_figures is not None:
+            lines.append(self.servo_figures[0].upper() + self.servo_figures[1:] + ".")
         lines += [f"stop: {problem}" for problem in self.stop_problems]
         if self.chain_state is not None:
             lines.append(self.chain_state)
@@ -204,9 +211,11 @@ def open_bus(options: BusOptions, cal: Calibration, clock: Clock) -> tuple[Servo
         from bmpuppet.bus.emulated_port import open_emulated_bus
         from bmpuppet.bus.dynamics import follower_factory
         from bmpuppet.puppet.joint_loads import load_model
-        load = load_model(cal) if options.dynamics == "motor" else None
+        motor = options.dynamics == "motor"
+        load = load_model(cal) if motor else None
+        follower = servo_figures(cal).followers(cal) if motor else follower_factory(options.dynamics)
         return open_emulated_bus(cal.servo_ids, cal.model, baud, clock=clock.now, voltage=cal.supply_voltage,
-                                 faults=options.faults, follower=follower_factory(options.dynamics), load=load)
+                                 faults=options.faults, follower=follower, load=load)
     from bmpuppet.bus.dynamixel import DynamixelBus
     return DynamixelBus(options.port or cal.port, baud), None
 
@@ -319,9 +328,13 @@ def run_puppet(options: RunOptions, commands: CommandInput,
     oscillator = Oscillator.from_file(options.model, options.filter_passes)
     steering = Steering(oscillator.gait_names, _schedule(options, oscillator.gait_names), options.filter_passes)
     rate = oscillator.model.fps
-    limits = np.array([cal.joints[name].max_speed_dps for name in JOINT_NAMES])
-    tempo = Tempo(None if options.tempo is None else check_tempo(options.tempo), limits, rate)
-    lead = choose_lead(cal, options.lead_ms, options.bus.dynamics, rate)
+    figures = servo_figures(cal)
+    limits = np.array([figures.speed_limits(cal)[name] for name in JOINT_NAMES])
+    lead = choose_lead(cal, options.lead_ms, options.bus.dynamics, rate, figures)
+    motor = options.bus.dynamics == "motor"
+    forecast = TrackingForecast(cal, figures, lead, rate) if motor else None
+    tempo = Tempo(None if options.tempo is None else check_tempo(options.tempo), limits, rate, forecast,
+                  options.bus.max_tracking_deg)
     source = OscillatorSource(oscillator, steering, tempo, lead)
     ticks = None if options.seconds is None else int(round(options.seconds * rate))
     first_angles = AngleTracker()(source.first_markers())
@@ -336,6 +349,7 @@ def run_puppet(options: RunOptions, commands: CommandInput,
     summary.recorded = options.record
     summary.tempo = tempo
     summary.lead = lead
+    summary.servo_figures = figures.describe()
     return summary
 
 

@@ -6,11 +6,13 @@ the joint angles and markers between two frames are interpolated, so a slow temp
 not a staircase. Schedules and recordings keep counting ticks of wall time.
 
 `auto` plays each gait or blend at the largest tempo up to 1 at which every joint keeps within
-its max_speed_dps: on a gait change the network's next seconds are previewed (its output under
-the new label) and, once past the transition, the fastest joint sets the gait's tempo; the tempo
-glides there over about half a second. Because the transition begins while the tempo is still
-gliding, and may itself be faster than either gait, every tick is also bounded by the frames it
-actually plays: no joint exceeds its speed through the change either.
+its max_speed_dps and, with a tracking forecast (control.tracking_forecast), its predicted
+tracking p99 with the lead within --max-tracking-deg: on a gait change the network's next
+seconds are previewed (its output under the new label) and, once past the transition, the
+joint with the least room sets the gait's tempo; the tempo glides there over about half a
+second. Because the transition begins while the tempo is still gliding, and may itself be
+faster than either gait, every tick is also bounded by the frames it actually plays: no joint
+exceeds its speed through the change either.
 """
 
 from __future__ import annotations
@@ -18,10 +20,14 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from bmpuppet.errors import InputError
+from bmpuppet.markers import JOINT_NAMES
+from bmpuppet.puppet.gait_fit import TempoFit
 
 MIN_TEMPO = 0.1
 MAX_TEMPO = 1.0
@@ -55,13 +61,71 @@ def check_tempo(value: float) -> float:
     return value
 
 
-def fitting_tempo(angles: np.ndarray, limits_dps: np.ndarray, fps: float) -> float:
+def fitting_tempo(angles: np.ndarray, limits_dps: np.ndarray, fps: float) -> TempoFit:
     """The largest tempo (at most 1, with AUTO_MARGIN) at which consecutive frames of `angles`
-    (N, 8) keep every joint within `limits_dps`."""
+    (N, 8) keep every joint within `limits_dps`, and the joint that sets it (None at 1)."""
     peaks = np.abs(np.diff(angles, axis=0)).max(axis=0) * fps
     with np.errstate(divide="ignore"):
-        room = np.where(peaks > 0, limits_dps / peaks, np.inf)
-    return float(min(MAX_TEMPO, AUTO_MARGIN * room.min()))
+        room = AUTO_MARGIN * np.where(peaks > 0, limits_dps / peaks, np.inf)
+    slowest = int(room.argmin())
+    if room[slowest] >= MAX_TEMPO:
+        return TempoFit(MAX_TEMPO, None)
+    return TempoFit(float(room[slowest]), JOINT_NAMES[slowest])
+
+
+@dataclass(frozen=True)
+class TrackingFit:
+    """The largest tempo (up to the one asked) at which the predicted tracking p99 stays under
+    the bound; the joint that sets it (None when the bound holds at the tempo asked); and the
+    worst joint's predicted p99 at that tempo, in degrees. When even the slowest tempo leaves a
+    joint above the bound (`out_of_reach`: its sag and friction alone pass it, which no tempo
+    changes), the tempo is the one asked and `p99_deg` that joint's at the slowest."""
+
+    tempo: float
+    joint: str | None
+    p99_deg: float
+    out_of_reach: bool = False
+
+
+class Forecast(Protocol):
+    """What auto tempo asks of a tracking forecast (control.tracking_forecast.TrackingForecast)."""
+
+    def fit(self, angles: np.ndarray, bound_deg: float, lowest: float, upper: float) -> TrackingFit:
+        """The largest tempo from `lowest` to `upper` at which `angles` keep within `bound_deg`."""
+
+
+@dataclass(frozen=True)
+class TempoChoice:
+    """Why auto chose its tempo for a gait or blend: the largest the speed limits allow and, with a
+    forecast (control.tracking_forecast), the largest at which the predicted tracking p99 stays
+    within the bound; the tempo is the lower."""
+
+    speed: TempoFit
+    tracking: TrackingFit | None = None
+    bound_deg: float = math.inf
+
+    @property
+    def tempo(self) -> float:
+        return self.speed.tempo if self.tracking is None else min(self.speed.tempo, self.tracking.tempo)
+
+    def reasons(self) -> str:
+        """Both reasons: `speed: knee_r sets 0.77 (max_speed_dps); tracking: ...`."""
+        speed = (f"speed: {self.speed.joint} sets {self.speed.tempo:.2f} (its speed limit)" if self.speed.joint
+                 else "speed: every joint within max_speed_dps at 1.00")
+        if self.tracking is None:
+            return f"{speed}; tracking: not predicted"
+        fit = self.tracking
+        if fit.joint is None:
+            tracking = (f"tracking: predicted p99 at most {fit.p99_deg:.1f} deg at {fit.tempo:.2f}, within "
+                        f"{self.bound_deg:g}")
+        elif fit.out_of_reach:
+            tracking = (f"tracking: {fit.joint}'s predicted p99 is {fit.p99_deg:.1f} deg even at {MIN_TEMPO:g}, above "
+                        f"{self.bound_deg:g}, from its sag and friction, which no tempo changes: the speed's tempo is "
+                        "kept; raise --max-tracking-deg, or lighten the limb")
+        else:
+            tracking = (f"tracking: {fit.joint} sets {fit.tempo:.2f}, where its predicted p99 reaches "
+                        f"{self.bound_deg:g} deg")
+        return f"{speed}; {tracking}"
 
 
 class MotionTime:
@@ -185,12 +249,16 @@ class Tempo:
     """The tempo of a run: fixed, or auto. `targets` keeps, per gait or blend, the tempo auto
     chose for it (the summary reports them)."""
 
-    def __init__(self, fixed: float | None, limits_dps: np.ndarray, fps: float) -> None:
+    def __init__(self, fixed: float | None, limits_dps: np.ndarray, fps: float,
+                 forecast: Forecast | None = None, max_tracking_deg: float = math.inf) -> None:
         self.auto = fixed is None
         self.value = MAX_TEMPO if fixed is None else float(fixed)
         self.limits_dps = np.asarray(limits_dps, dtype=float)
         self.fps = float(fps)
+        self.forecast = forecast
+        self.max_tracking_deg = float(max_tracking_deg)
         self.targets: dict[str, float] = {}
+        self.choices: dict[str, TempoChoice] = {}   # the reasons of each target
         self._glide_ticks = max(1, round(GLIDE_SECONDS * self.fps))
         self._start = self._end = self.value
         self._left = 0
@@ -200,12 +268,22 @@ class Tempo:
         (SETTLE_FRAMES); glide there unless this is the start of the run."""
         if not self.auto:
             return
-        target = fitting_tempo(angles_ahead[SETTLE_FRAMES:], self.limits_dps, self.fps)
-        self.targets[label] = min(target, self.targets.get(label, math.inf))
+        choice = self.choose(angles_ahead[SETTLE_FRAMES:])
+        target = choice.tempo
+        if target < self.targets.get(label, math.inf):
+            self.targets[label], self.choices[label] = target, choice
         self._start, self._end = self.value, target
         self._left = self._glide_ticks if glide else 0
         if not glide:
             self.value = target
+
+    def choose(self, angles: np.ndarray) -> TempoChoice:
+        """The tempo auto gives these angles (N, 8) of a gait past its transition, and why."""
+        speed = fitting_tempo(angles, self.limits_dps, self.fps)
+        if self.forecast is None or not math.isfinite(self.max_tracking_deg):
+            return TempoChoice(speed)
+        tracking = self.forecast.fit(angles, self.max_tracking_deg, MIN_TEMPO, speed.tempo)
+        return TempoChoice(speed, tracking, self.max_tracking_deg)
 
     def next_tempo(self, motion: MotionTime, led: tuple[np.ndarray, np.ndarray, Upcoming] | None = None) -> float:
         """The tempo of the coming tick: the glide, bounded by the frames it will play (auto).

@@ -47,8 +47,3 @@ def fit_tempo(limits_dps: Mapping[str, float], peaks_dps: Mapping[str, float]) -
         if peak > 0 and limits_dps[name] / peak < tempo:
             tempo, slowest = limits_dps[name] / peak, name
     return TempoFit(tempo, slowest)
-
-
-def speed_limits(cal: Calibration) -> dict[str, float]:
-    """max_speed_dps per joint."""
-    return {name: cal.joints[name].max_speed_dps for name in JOINT_NAMES}
