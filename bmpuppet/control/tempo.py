@@ -109,9 +109,9 @@ class TempoChoice:
         return self.speed.tempo if self.tracking is None else min(self.speed.tempo, self.tracking.tempo)
 
     def reasons(self) -> str:
-        """Both reasons: `speed: knee_r sets 0.77 (max_speed_dps); tracking: ...`."""
+        """Both reasons: `speed: knee_r sets 0.77 (its speed limit); tracking: ...`."""
         speed = (f"speed: {self.speed.joint} sets {self.speed.tempo:.2f} (its speed limit)" if self.speed.joint
-                 else "speed: every joint within max_speed_dps at 1.00")
+                 else "speed: every joint within its speed limit at 1.00")
         if self.tracking is None:
             return f"{speed}; tracking: not predicted"
         fit = self.tracking
@@ -246,8 +246,8 @@ def led_bound(moves: np.ndarray, before: np.ndarray, rate: np.ndarray) -> float:
 
 
 class Tempo:
-    """The tempo of a run: fixed, or auto. `targets` keeps, per gait or blend, the tempo auto
-    chose for it (the summary reports them)."""
+    """The tempo of a run: fixed, or auto. `choices` keeps, per gait or blend, the tempo auto
+    chose for it and why (the summary reports them)."""
 
     def __init__(self, fixed: float | None, limits_dps: np.ndarray, fps: float,
                  forecast: Forecast | None = None, max_tracking_deg: float = math.inf) -> None:
@@ -257,8 +257,7 @@ class Tempo:
         self.fps = float(fps)
         self.forecast = forecast
         self.max_tracking_deg = float(max_tracking_deg)
-        self.targets: dict[str, float] = {}
-        self.choices: dict[str, TempoChoice] = {}   # the reasons of each target
+        self.choices: dict[str, TempoChoice] = {}
         self._glide_ticks = max(1, round(GLIDE_SECONDS * self.fps))
         self._start = self._end = self.value
         self._left = 0
@@ -270,12 +269,17 @@ class Tempo:
             return
         choice = self.choose(angles_ahead[SETTLE_FRAMES:])
         target = choice.tempo
-        if target < self.targets.get(label, math.inf):
-            self.targets[label], self.choices[label] = target, choice
+        if label not in self.choices or target < self.choices[label].tempo:
+            self.choices[label] = choice
         self._start, self._end = self.value, target
         self._left = self._glide_ticks if glide else 0
         if not glide:
             self.value = target
+
+    @property
+    def targets(self) -> dict[str, float]:
+        """The lowest tempo auto chose for each gait or blend it played."""
+        return {label: choice.tempo for label, choice in self.choices.items()}
 
     def choose(self, angles: np.ndarray) -> TempoChoice:
         """The tempo auto gives these angles (N, 8) of a gait past its transition, and why."""
