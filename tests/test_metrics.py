@@ -8,7 +8,8 @@ from test_oscillator import random_model
 
 from bmpuppet.markers import BONES, INDEX
 from bmpuppet.network.evaluation import (FIT_CYCLES, FOUNDATION_RANK, GRACE, JUMP_FACTOR, SETTLE_RUN, SETTLE_TOLERANCE,
-                                         best_phase, evaluate, oscillation_period, settle_frames)
+                                         best_phase, evaluate, evaluate_checkpoint, oscillation_period,
+                                         settle_frames)
 from bmpuppet.network.measures import LEG_BONES
 from bmpuppet.network.oscillator import Oscillator
 
@@ -63,6 +64,23 @@ def test_evaluation_covers_every_ordered_switch_from_every_frame_and_is_plain_js
     assert not evaluation.checks()["fit"]
     assert len(evaluation.smoothness[0].raw) == 95
     json.dumps(evaluation.as_dict(), allow_nan=False)
+
+
+def test_a_checkpoint_evaluation_scores_as_the_full_one_and_skips_blends_only_while_a_foundation_check_fails(
+        monkeypatch):
+    from bmpuppet.network.evaluation import Evaluation
+
+    model = random_model(gain=1.0)
+    rng = np.random.default_rng(2)
+    cycles = {name: rng.normal(0, 0.3, (length, 15, 2)) for name, length in zip(model.gait_names, (6, 7, 5))}
+    full = evaluate(model, cycles, stability_frames=300, timed=False)
+    checkpoint = evaluate_checkpoint(model, cycles, 300)
+    assert full.foundation_ratio() >= 1.0 and full.blends.blends and not checkpoint.blends.blends
+    assert (checkpoint.score(), checkpoint.foundation_ratio()) == (full.score(), full.foundation_ratio())
+    assert checkpoint.switches == full.switches and checkpoint.gaits == full.gaits
+    monkeypatch.setattr(Evaluation, "foundation_ratio", lambda self: 0.5)
+    passing = evaluate_checkpoint(model, cycles, 300)
+    assert passing.blends == full.blends and passing.phases == full.phases and passing.blends.blends
 
 
 def test_a_switchs_body_measures_are_those_of_the_oscillator_switched_at_each_frame_of_the_cycle():

@@ -154,6 +154,19 @@ def test_run_batch_with_one_label_per_run_equals_each_blend_stepped_alone():
     assert np.abs(outputs[:, 0] - outputs[:, 1]).max() > 1e-3, "the labels should make the runs differ"
 
 
+def test_advance_batch_ends_in_the_very_states_run_batch_ends_in():
+    model = random_model()
+    osc = Oscillator(model)
+    osc.set_gait("walk_b")
+    starts = np.random.default_rng(3).uniform(-1, 1, (3, model.hidden))
+    labels = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]])
+    np.testing.assert_array_equal(osc.advance_batch(starts, 50), osc.run_batch(starts, 50)[1])
+    np.testing.assert_array_equal(osc.advance_batch(starts, 50, labels=labels),
+                                  osc.run_batch(starts, 50, filter_passes=0, labels=labels)[1])
+    with pytest.raises(InputError, match="labels must have shape"):
+        osc.advance_batch(starts, 5, labels=labels[:2])
+
+
 def test_run_batch_refuses_states_or_labels_of_the_wrong_size():
     osc = Oscillator(random_model())
     with pytest.raises(InputError, match="hidden states"):

@@ -227,8 +227,8 @@ def evaluate_blends(model: Model, cycles: Mapping[str, np.ndarray],
     lengths = {name: bone_lengths(metres[name]).mean(axis=0) for name in names}
     fastest = {name: float(frame_steps(metres[name]).max()) for name in names}
     max_lag = 3 * max(len(metres[name]) for name in names)
-    warmup, hidden = osc.run_batch(np.zeros((len(rows), model.hidden)), BLEND_WARMUP, filter_passes=0, labels=labels)
-    before = warmup[-RECURRENCE_FRAMES:]
+    hidden = osc.advance_batch(np.zeros((len(rows), model.hidden)), BLEND_WARMUP - RECURRENCE_FRAMES, labels=labels)
+    before, hidden = osc.run_batch(hidden, RECURRENCE_FRAMES, filter_passes=0, labels=labels)
     outputs, _ = osc.run_batch(hidden, BLEND_WINDOW, labels=labels)
     pure, blends = [], []
     for row, (first, second, weight) in enumerate(rows):

@@ -238,7 +238,7 @@ def _gait_runs(osc: Oscillator, hidden_size: int, lengths: list[int], stability_
     labels = np.eye(len(lengths))
     start = np.zeros((len(lengths), hidden_size))
     early, hidden = osc.run_batch(start, early_frames, labels=labels)
-    _, hidden = osc.run_batch(hidden, stability_frames - early_frames - late_frames, filter_passes=0, labels=labels)
+    hidden = osc.advance_batch(hidden, stability_frames - early_frames - late_frames, labels=labels)
     late, _ = osc.run_batch(hidden, late_frames, labels=labels)
     return [(early[:GRACE + FIT_CYCLES * length, g], late[late_frames - 4 * length:, g])
             for g, length in enumerate(lengths)]
@@ -262,6 +262,29 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
              blend_weights: Sequence[float] = BLEND_WEIGHTS) -> Evaluation:
     """Measure fit, period, stability, every switch, the filter at every switch phase and
     every blend of two gaits at `blend_weights` on `cycles` (metres)."""
+    evaluation, osc, warm = _foundation(model, cycles, stability_frames)
+    evaluation.phases = evaluate_phases(osc, model, warm)
+    evaluation.step_median_us = 1e6 * step_median_seconds(model) if timed else float("nan")
+    evaluation.blends = evaluate_blends(model, cycles, blend_weights)
+    return evaluation
+
+
+def evaluate_checkpoint(model: Model, cycles: Mapping[str, np.ndarray], stability_frames: int) -> Evaluation:
+    """What training asks of a checkpoint (score, foundation_ratio, switches), the numbers of
+    `evaluate(..., timed=False)`: while a gait or switch check fails, the score is FOUNDATION_RANK
+    plus the foundation ratio whatever the blends and filter phases do, so they are not measured
+    then (their reports stay empty), which saves a quarter of the evaluation."""
+    evaluation, osc, warm = _foundation(model, cycles, stability_frames)
+    if evaluation.foundation_ratio() < 1.0:
+        evaluation.phases = evaluate_phases(osc, model, warm)
+        evaluation.blends = evaluate_blends(model, cycles)
+    return evaluation
+
+
+def _foundation(model: Model, cycles: Mapping[str, np.ndarray], stability_frames: int
+                ) -> tuple[Evaluation, Oscillator, dict[str, list]]:
+    """The gaits, switches and smoothness of an evaluation (untimed, no filter phases or
+    blends yet), with the oscillator and warm states that the filter phases reuse."""
     names = model.gait_names
     units = {name: model.to_units(cycles[name]) for name in names}
     osc = Oscillator(model)
@@ -286,10 +309,7 @@ def evaluate(model: Model, cycles: Mapping[str, np.ndarray],
                                np.asarray(cycles[target], dtype=np.float64))
                 for (source, target), outputs in zip(pairs, _switch_runs(osc, pairs, warm))]
     smoothness = [_smoothness(osc, model, source, target, len(units[source])) for source, target in pairs]
-    phases = evaluate_phases(osc, model, warm)
-    step_us = 1e6 * step_median_seconds(model) if timed else float("nan")
-    return Evaluation(gaits, switches, smoothness, step_median_us=step_us, phases=phases,
-                      blends=evaluate_blends(model, cycles, blend_weights))
+    return Evaluation(gaits, switches, smoothness, step_median_us=float("nan")), osc, warm
 
 
 def step_median_seconds(model: Model, frames: int = TIMED_FRAMES) -> float:

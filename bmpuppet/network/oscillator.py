@@ -152,15 +152,7 @@ class Oscillator:
         matrices, so an evaluation of hundreds of runs costs a few hundred matrix products.
         """
         filter_passes = _checked_passes(filter_passes)
-        h = np.array(states, dtype=np.float64, ndmin=2)
-        if h.shape[1:] != self._h.shape:
-            raise InputError(f"hidden states must have shape (B, {len(self._h)}), got {h.shape}")
-        drive = self._drive
-        if labels is not None:
-            labels = np.asarray(labels, dtype=np.float64)
-            if labels.shape != (len(h), len(self.gait_names)):
-                raise InputError(f"labels must have shape ({len(h)}, {len(self.gait_names)}), got {labels.shape}")
-            drive = labels @ self._w_label.T + self._b_hidden
+        h, drive = self._batch_start(states, labels)
         outputs = np.empty((frames, len(h), filter_passes + 1, len(self._b_out)))
         context_t, out_t = self._w_context.T, self._w_out.T
         f_in_t, f_out_t = self._f_w_in.T, self._f_w_out.T
@@ -170,6 +162,28 @@ class Oscillator:
             for i in range(filter_passes):
                 y = outputs[t, :, i + 1] = np.tanh(np.tanh(y @ f_in_t + self._f_b_in) @ f_out_t + self._f_b_out)
         return outputs, h
+
+    def advance_batch(self, states: np.ndarray, frames: int, labels: np.ndarray | None = None) -> np.ndarray:
+        """The hidden states after `frames` frames of run_batch from `states`, without its outputs:
+        the same numbers, for the long runs whose frames nobody looks at (the output layer is a
+        tenth of a frame's arithmetic at a batch of a few runs)."""
+        h, drive = self._batch_start(states, labels)
+        context_t = self._w_context.T
+        for _ in range(frames):
+            h = np.tanh(h @ context_t + drive)
+        return h
+
+    def _batch_start(self, states: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(hidden states (B, hidden), input drive) of a batch run, checked."""
+        h = np.array(states, dtype=np.float64, ndmin=2)
+        if h.shape[1:] != self._h.shape:
+            raise InputError(f"hidden states must have shape (B, {len(self._h)}), got {h.shape}")
+        if labels is None:
+            return h, self._drive
+        labels = np.asarray(labels, dtype=np.float64)
+        if labels.shape != (len(h), len(self.gait_names)):
+            raise InputError(f"labels must have shape ({len(h)}, {len(self.gait_names)}), got {labels.shape}")
+        return h, labels @ self._w_label.T + self._b_hidden
 
     def preview(self, frames: int) -> np.ndarray:
         """The next `frames` markers (frames, 15, 2) in metres under the current label and filter

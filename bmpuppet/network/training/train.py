@@ -51,12 +51,13 @@ def seed_everything(seed: int, threads: int):
 
 def _check(net, filt, names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float,
            lo: np.ndarray, hi: np.ndarray, config: TrainConfig):
-    """The evaluation of the current weights (with a shorter stability run)."""
-    from bmpuppet.network.evaluation import evaluate
+    """The evaluation of the current weights (with a shorter stability run), as far as its
+    score, foundation ratio and switches need it."""
+    from bmpuppet.network.evaluation import evaluate_checkpoint
     from bmpuppet.network.nets import model_from_modules
 
     model = model_from_modules(net, filt, names, fps, lo, hi)
-    return evaluate(model, cycles, stability_frames=config.check_frames, timed=False)
+    return evaluate_checkpoint(model, cycles, config.check_frames)
 
 
 def train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, config: TrainConfig,
