@@ -6,6 +6,7 @@ import numpy as np
 
 from bmpuppet.network.training.body import BodyLimits
 from bmpuppet.network.training.config import TrainConfig
+from bmpuppet.network.training.optim import adam
 from bmpuppet.network.training.start import load_filter
 
 
@@ -27,7 +28,7 @@ def train_filter(frames: np.ndarray, config: TrainConfig, rng, body: BodyLimits,
         load_filter(filt, start)
     target = torch.as_tensor(frames, dtype=torch.float32)
     target_lengths = body.leg_lengths(target)
-    optimiser = torch.optim.Adam(filt.parameters(), lr=3e-3)
+    optimiser = adam(filt.parameters(), 3e-3)
     try:
         for _ in range(config.filter_epochs):
             noisy = target + config.filter_noise * torch.randn(target.shape, generator=rng)

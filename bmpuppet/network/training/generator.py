@@ -7,7 +7,6 @@ epoch, and is scored only after a grace period against the target cycle at its b
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -16,6 +15,7 @@ from bmpuppet.network.evaluation import SETTLE_LIMIT
 from bmpuppet.network.training.blends import BlendRuns
 from bmpuppet.network.training.body import BodyLimits, phase_candidates
 from bmpuppet.network.training.config import TrainConfig
+from bmpuppet.network.training.optim import adam, clip_gradients, snapshot
 from bmpuppet.network.training.start import load_generator
 
 
@@ -44,14 +44,14 @@ class GeneratorTrainer:
         self.net.initialise(rng, config.context_gain)
         if start is not None:   # a Model to start from (train --from): start.py
             load_generator(self.net, start, names)
-        self.optimiser = torch.optim.Adam(self.net.parameters(), lr=config.learning_rate)
+        self.optimiser = adam(self.net.parameters(), config.learning_rate)
         self.cycle_states: list | None = None
         self.steady_states: list | None = None  # where each gait's long free run has got to
         self.steady_cycles: list | None = None  # the last cycle of each long free run (outputs)
         self.goal = config.first_goal
         self.best_score = float("inf")
-        self.best_state = copy.deepcopy(self.net.state_dict())
-        self.best_optimiser = copy.deepcopy(self.optimiser.state_dict())
+        self.best_state = snapshot(self.net.state_dict())
+        self.best_optimiser = snapshot(self.optimiser.state_dict())
         self.rollbacks = 0
         self.switch_weights: dict[tuple[str, str], float] = {}
         self.unsettled: set[tuple[str, str]] = set()  # (target, "from:<source>") failing the last check
@@ -160,7 +160,7 @@ class GeneratorTrainer:
             total = total + self.blends.penalty(shown[offset:], outputs[offset:], hidden_states[offset:], self.filt)
         self.optimiser.zero_grad()
         total.backward()
-        torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)
+        clip_gradients(self.net.parameters(), 1.0)
         self.optimiser.step()
         self.cycle_states = new_cycle_states
         self.steady_states = new_steady_states or None
@@ -216,8 +216,8 @@ class GeneratorTrainer:
         score = max(max(worst.values()), max(mse.values()))
         if not self.attracting or score < self.best_score:
             self.best_score = score if self.attracting else float("inf")
-            self.best_state = copy.deepcopy(self.net.state_dict())
-            self.best_optimiser = copy.deepcopy(self.optimiser.state_dict())
+            self.best_state = snapshot(self.net.state_dict())
+            self.best_optimiser = snapshot(self.optimiser.state_dict())
         elif max(mse.values()) > self.config.collapse_factor * max(self.best_score, self.config.goal):
             rate = 0.5 * self.optimiser.param_groups[0]["lr"]
             self.net.load_state_dict(self.best_state)

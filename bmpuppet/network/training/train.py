@@ -15,7 +15,6 @@ ever given for the frames between gaits: the transitions stay emergent, as in th
 
 from __future__ import annotations
 
-import copy
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -30,6 +29,7 @@ from bmpuppet.network.training.body import BodyLimits
 from bmpuppet.network.training.config import EpochReport, TrainConfig, TrainResult
 from bmpuppet.network.training.filter import train_filter
 from bmpuppet.network.training.generator import GeneratorTrainer
+from bmpuppet.network.training.optim import snapshot
 from bmpuppet.network.training.start import check_start, start_range
 
 __all__ = ["EpochReport", "TrainConfig", "TrainResult", "gaitset_digest", "loss_curve_path", "train"]
@@ -142,7 +142,7 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
                 report.check_score = evaluation.score()
                 trainer.note_switches(evaluation)
                 if report.check_score < checked[0]:
-                    checked = (report.check_score, copy.deepcopy(trainer.net.state_dict()), epoch)
+                    checked = (report.check_score, snapshot(trainer.net.state_dict()), epoch)
                 foundation_met = evaluation.foundation_ratio() < 1.0
                 if trainer.blends is not None and blend_stage_epoch is None:
                     trainer.start_blending()  # with the first full evaluation
