@@ -221,7 +221,7 @@ def _warm_states(osc: Oscillator, gait: str, cycle_frames: int) -> list[tuple[np
     after a warm-up."""
     osc.reset()
     osc.set_gait(gait)
-    osc.state = osc.run_batch(osc.state, GRACE + FIT_CYCLES * cycle_frames, filter_passes=0)[1][0]
+    osc.state = osc.advance_batch(osc.state, GRACE + FIT_CYCLES * cycle_frames)[0]
     return [(osc.step_units(), osc.state) for _ in range(cycle_frames)]
 
 
