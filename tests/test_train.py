@@ -97,6 +97,27 @@ def test_a_failing_switch_still_off_its_cycle_after_the_settle_limit_pays_for_th
     assert cost["early"] == pytest.approx(0.01 * (1 - late_share), rel=1e-3)
 
 
+@pytest.mark.parametrize("grace, smooth_frames", [(24, 12), (8, 20)])
+def test_the_body_penalties_read_no_frame_of_a_run_past_those_the_trainer_filters(grace, smooth_frames):
+    from bmpuppet.network.model import coordinate_range
+    from bmpuppet.network.nets import TransitionFilter
+    from bmpuppet.network.training.body import BodyLimits
+    from bmpuppet.network.training.generator import GeneratorTrainer
+
+    config = replace(TrainConfig(), hidden=16, filter_hidden=8, grace=grace, smooth_frames=smooth_frames)
+    cycles = tiny_cycles()
+    lo, hi = coordinate_range(cycles[n] for n in NAMES)
+    targets = [2.0 * (cycles[n].reshape(len(cycles[n]), -1) - lo) / (hi - lo) - 1.0 for n in NAMES]
+    body = BodyLimits(list(cycles.values()), lo, hi, config)
+    trainer = GeneratorTrainer(NAMES, targets, body, TransitionFilter(config.filter_hidden), config,
+                               torch.Generator().manual_seed(0))
+    raw = torch.rand(5, trainer.steps + 1, 30, generator=torch.Generator().manual_seed(1)) * 2 - 1
+    filtered = 0.9 * raw.roll(1, dims=1)
+    kept = trainer.penalised + 1   # the frame shown before the run, then the frames filtered
+    assert torch.equal(body.penalty(raw, filtered, 1), body.penalty(raw[:, :kept], filtered[:, :kept], 1))
+    assert torch.equal(body.switch_roughness(raw, filtered), body.switch_roughness(raw[:, :kept], filtered[:, :kept]))
+
+
 @pytest.mark.kernels
 def test_a_tiny_set_is_learned_to_its_goal_as_oscillations():
     result = train(NAMES, tiny_cycles(), 24.0, TINY)

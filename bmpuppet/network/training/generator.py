@@ -36,6 +36,9 @@ class GeneratorTrainer:
         self.rng = rng
         self.lengths = [len(t) for t in targets]
         self.steps = config.grace + config.scored_frames
+        # the frames of a run (after the one shown before it) that the body penalties read: the
+        # filter runs over these only, a third of a run
+        self.penalised = max(config.grace, config.smooth_frames)
         self.candidates = [torch.as_tensor(phase_candidates(t, config.scored_frames), dtype=torch.float32)
                            for t in targets]
         self.from_rest = [torch.as_tensor(phase_candidates(t, self.steps)[0], dtype=torch.float32)
@@ -124,7 +127,8 @@ class GeneratorTrainer:
             name = self.names[g]
             n = sizes[g]
             if n > 1 and (config.move_weight or config.bone_weight or config.smooth_weight):
-                frames = torch.cat([shown[offset + 1:offset + n, None], outputs[offset + 1:offset + n]], dim=1)
+                frames = torch.cat([shown[offset + 1:offset + n, None],
+                                    outputs[offset + 1:offset + n, :self.penalised]], dim=1)
                 filtered = self.filt(self.filt(frames)[0])[0]
                 total = total + self.body.penalty(frames, filtered, g)
                 switched = sum(len(states) for part, states in parts if part.startswith("from:"))
