@@ -227,17 +227,17 @@ def _warm_states(osc: Oscillator, gait: str, cycle_frames: int) -> list[tuple[np
 
 def _gait_runs(osc: Oscillator, hidden_size: int, lengths: list[int], stability_frames: int
                ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per gait, from rest under its own label: the first GRACE + FIT_CYCLES cycles and the last
-    4 cycles of a stability_frames run, each (frames, raw / once / twice, 30). Every gait runs
-    side by side in one batch: one matrix product a frame instead of one a gait, which is most of
-    a checkpoint's evaluation in training."""
+    """Per gait, from rest under its own label: the first GRACE + FIT_CYCLES cycles (frames, raw,
+    30: the fit reads no filtered frame) and the last 4 cycles of a stability_frames run (frames,
+    raw / once / twice, 30). Every gait runs side by side in one batch: one matrix product a frame
+    instead of one a gait, which is most of a checkpoint's evaluation in training."""
     early_frames = GRACE + FIT_CYCLES * max(lengths)
     late_frames = 4 * max(lengths)
     if stability_frames < early_frames + late_frames:
         raise InputError(f"a stability run of {stability_frames} frames is too short for these cycles")
     labels = np.eye(len(lengths))
     start = np.zeros((len(lengths), hidden_size))
-    early, hidden = osc.run_batch(start, early_frames, labels=labels)
+    early, hidden = osc.run_batch(start, early_frames, filter_passes=0, labels=labels)
     hidden = osc.advance_batch(hidden, stability_frames - early_frames - late_frames, labels=labels)
     late, _ = osc.run_batch(hidden, late_frames, labels=labels)
     return [(early[:GRACE + FIT_CYCLES * length, g], late[late_frames - 4 * length:, g])
