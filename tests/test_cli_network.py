@@ -139,6 +139,34 @@ def test_the_filter_bone_weight_given_is_the_one_trained_with(trained, tmp_path)
     assert load_model(tmp_path / "m.npz").metadata["config"]["filter_bone_weight"] == 2.5
 
 
+@pytest.mark.parametrize("options, field, value", [
+    (["--hidden", "40"], "hidden", 40),
+    (["--filter-hidden", "20"], "filter_hidden", 20),
+    (["--goal", "0.005"], "goal", 0.005),
+    (["--seed", "7"], "seed", 7),
+    (["--threads", "2"], "threads", 2),
+    (["--max-minutes", "0.5"], "max_seconds", 30.0),
+    (["--max-epochs", "10"], "max_epochs", 10),
+    (["--settle-weight", "3"], "settle_weight", 3.0),
+    (["--no-reweigh"], "reweigh_switches", False),
+    (["--filter-noise", "0.05"], "filter_noise", 0.05),
+    (["--filter-bone-weight", "2.5"], "filter_bone_weight", 2.5),
+    (["--blend-runs", "0"], "blend_runs", 0),
+])
+def test_each_option_of_train_sets_its_figure_and_no_other(options, field, value):
+    from dataclasses import asdict
+
+    from bmpuppet.cli import build_parser
+    from bmpuppet.cli.network import train_config
+    from bmpuppet.network.training.config import TrainConfig
+
+    asked = asdict(train_config(build_parser().parse_args(["train", *options])))
+    default = asdict(TrainConfig())
+    assert asked[field] == value != default[field]
+    del asked[field], default[field]
+    assert asked == default
+
+
 def test_jobs_below_one_is_one_line_before_any_training(trained, capsys, tmp_path):
     data, _ = trained
     assert main(["train", "--data", str(data), "-o", str(tmp_path / "m.npz"), "--jobs", "0"]) == 2

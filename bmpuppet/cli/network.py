@@ -97,34 +97,42 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_evaluate)
 
 
+def train_config(args: argparse.Namespace):
+    """The TrainConfig that `train`'s options ask for: every other figure keeps its default."""
+    from dataclasses import replace
+
+    from bmpuppet.errors import InputError
+    from bmpuppet.network.training.config import TrainConfig
+
+    if args.max_minutes is not None and args.max_minutes <= 0:
+        raise InputError(f"--max-minutes must be above 0, got {args.max_minutes:g}")
+    return replace(TrainConfig(), hidden=args.hidden, filter_hidden=args.filter_hidden, goal=args.goal,
+                   seed=args.seed, threads=args.threads,
+                   max_seconds=None if args.max_minutes is None else 60.0 * args.max_minutes,
+                   max_epochs=args.max_epochs, settle_weight=args.settle_weight, reweigh_switches=args.reweigh,
+                   filter_noise=args.filter_noise, filter_bone_weight=args.filter_bone_weight,
+                   blend_runs=args.blend_runs)
+
+
 def run_train(args: argparse.Namespace) -> int:
     """Train with a progress bar of each gait's MSE and the goal; write the best checkpoint, even
     when stopped, and print one verdict: that of `bmpuppet evaluate` on the file written."""
-    from dataclasses import replace
 
     from bmpuppet.network.training import require_training_extra
 
     require_training_extra("bmpuppet train")
     from tqdm import tqdm
 
-    from bmpuppet.errors import InputError
     from bmpuppet.network.evaluation import FOUNDATION_RANK
     from bmpuppet.cli.data import print_mixed_bodies
     from bmpuppet.network.training.files import train_file
     from bmpuppet.stops import EXIT_INTERRUPTED
     from bmpuppet.network.training.interrupt import stop_signals
     from bmpuppet.network.training.seeds import describe_seeds
-    from bmpuppet.network.training.train import TrainConfig, loss_curve_path
+    from bmpuppet.network.training.train import loss_curve_path
     from bmpuppet.network.training.verdict import failure_report
 
-    if args.max_minutes is not None and args.max_minutes <= 0:
-        raise InputError(f"--max-minutes must be above 0, got {args.max_minutes:g}")
-    config = replace(TrainConfig(), hidden=args.hidden, filter_hidden=args.filter_hidden, goal=args.goal,
-                     seed=args.seed, threads=args.threads,
-                     max_seconds=None if args.max_minutes is None else 60.0 * args.max_minutes,
-                     max_epochs=args.max_epochs, settle_weight=args.settle_weight, reweigh_switches=args.reweigh,
-                     filter_noise=args.filter_noise, filter_bone_weight=args.filter_bone_weight,
-                     blend_runs=args.blend_runs)
+    config = train_config(args)
     bars: dict[int, tqdm] = {}
 
     def progress(seed: int, report) -> None:
