@@ -63,7 +63,31 @@ def test_evaluation_covers_every_ordered_switch_from_every_frame_and_is_plain_js
     assert evaluation.switches[0].move_limit == pytest.approx(JUMP_FACTOR * steps["walk_b"])
     assert not evaluation.checks()["fit"]
     assert len(evaluation.smoothness[0].raw) == 95
+    assert all(len(g.reach_gap) == len(g.reach_ratio) == len(g.reach_where) == 3 for g in evaluation.gaits)
+    assert "reach (reported, not a check)" in evaluation.describe() and "reach" not in evaluation.checks()
     json.dumps(evaluation.as_dict(), allow_nan=False)
+
+
+def limbs_swinging(ankle_range: float, wrist_range: float, frames: int = 24) -> np.ndarray:
+    """Markers at rest but the right ankle swinging fore-aft and the left wrist up and down,
+    each over the range given (metres), sinusoidally (frames a multiple of 4 reach both peaks)."""
+    markers = np.zeros((frames, 15, 2))
+    phase = np.sin(2 * np.pi * np.arange(frames) / frames)
+    markers[:, INDEX["r_ankle"], 0] = 0.5 * ankle_range * phase
+    markers[:, INDEX["l_wrist"], 1] = 1.0 + 0.5 * wrist_range * phase
+    return markers
+
+
+@pytest.mark.parametrize("ankle, wrist, expected", [
+    (0.36, 0.194, (0.04 / 0.012, 0.9, "r_ankle x")),     # 10% short at 3% of 0.4 m; the wrist within 1 cm
+    (0.392, 0.185, (0.015 / 0.01, 0.925, "l_wrist y")),  # the ankle within 3%; the wrist 1.5 cm short of 0.2 m
+    (0.41, 0.2, (0.01 / 0.012, 1.025, "r_ankle x")),     # a longer swing, within 3%: below 1
+])
+def test_reach_is_the_range_furthest_from_the_datas_over_what_it_may_be(ankle, wrist, expected):
+    from bmpuppet.network.measures import reach
+
+    gap, ratio, where = reach(limbs_swinging(ankle, wrist), limbs_swinging(0.4, 0.2, frames=32))
+    assert (gap, ratio, where) == (pytest.approx(expected[0]), pytest.approx(expected[1]), expected[2])
 
 
 def test_a_checkpoint_evaluation_scores_as_the_full_one_and_skips_blends_only_while_a_foundation_check_fails(

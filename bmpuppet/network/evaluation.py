@@ -40,8 +40,8 @@ from bmpuppet.errors import InputError
 from bmpuppet.motion.cycles import frame_steps
 from bmpuppet.network.blend_evaluation import BLEND_WEIGHTS, BlendEvaluation, evaluate_blends
 from bmpuppet.network.filter_evaluation import PhaseFilterEvaluation, evaluate_phases
-from bmpuppet.network.measures import (BONE_TOLERANCE, JUMP_FACTOR, bone_lengths, frame_smoothness, largest_moves,
-                                       oscillation_period)
+from bmpuppet.network.measures import (BONE_TOLERANCE, JUMP_FACTOR, REACH_FLOOR_M, REACH_TOLERANCE, bone_lengths,
+                                       frame_smoothness, largest_moves, oscillation_period, reach)
 from bmpuppet.network.model import Model, load_model_and_gaitset
 from bmpuppet.network.oscillator import Oscillator
 
@@ -90,6 +90,11 @@ class GaitReport:
     stability_mse: float
     filter_mse_once: float
     filter_mse_twice: float
+    # reported, not yet a check: per output (raw, once, twice filtered) of the steady run, the
+    # reach measure of measures.reach, the range ratio it is at, and which range
+    reach_gap: list[float] = field(default_factory=list)
+    reach_ratio: list[float] = field(default_factory=list)
+    reach_where: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -184,6 +189,12 @@ class Evaluation:
         for g in self.gaits:
             lines.append(f"{g.name:9} {g.cycle_frames:6d}  {g.fit_mse:.5f}  {g.period:6d}  "
                          f"{g.stability_mse:13.5f}  {g.filter_mse_once:.5f}/{g.filter_mse_twice:.5f}")
+        lines.append(f"reach (reported, not a check): of the fore-aft (x) and vertical (y) ranges of the ankles, "
+                     f"knees, wrists and elbows, the one furthest from the data's (within {REACH_TOLERANCE:.0%} or "
+                     f"{100 * REACH_FLOOR_M:g} cm), as a share of it")
+        for g in self.gaits:
+            lines.append(f"{g.name:9} " + "  ".join(f"{output} {where} {ratio:.2f}" for output, where, ratio
+                                                    in zip(("raw", "once", "twice"), g.reach_where, g.reach_ratio)))
         lines.append(f"switch (settled: every later frame within MSE {SETTLE_TOLERANCE} of the target's "
                      "steady cycle)  worst  median  unsettled  bone err  largest move / limit (m)")
         for s in self.switches:
@@ -297,11 +308,14 @@ def _foundation(model: Model, cycles: Mapping[str, np.ndarray], stability_frames
         period, period_error = oscillation_period(late[:, 0], 3 * length)
         stability_mse, _ = best_phase(late[-length:, 0], cycle)
         steady[name] = late[-length:, 0]
+        reaches = [reach(model.to_metres(late[:, output]), cycles[name]) for output in range(3)]
         gaits.append(GaitReport(
             name=name, cycle_frames=length, fit_mse=fit_mse, period=period, period_error=period_error,
             stability_mse=stability_mse,
             filter_mse_once=float(((late[:, 1] - late[:, 0]) ** 2).mean()),
             filter_mse_twice=float(((late[:, 2] - late[:, 0]) ** 2).mean()),
+            reach_gap=[gap for gap, _, _ in reaches], reach_ratio=[ratio for _, ratio, _ in reaches],
+            reach_where=[where for _, _, where in reaches],
         ))
     warm = {name: _warm_states(osc, name, len(units[name])) for name in names}
     pairs = [(source, target) for source in names for target in names if target != source]
