@@ -146,3 +146,18 @@ def test_fresh_training_bench_times_the_seeds_and_reports_each(trained):
     assert "training 2 gaits (slow, fast) from scratch, 2 seed(s) side by side" in report
     assert "no checkpoint passed every check" in report
     assert "seed 4" in report and "seed 5" in report
+
+
+@pytest.mark.parametrize("met, interrupted, code", [(True, False, 0), (False, False, 1), (True, True, 1)])
+def test_the_fresh_training_bench_exits_1_unless_a_seed_passed_every_check(trained, monkeypatch, capsys,
+                                                                            met, interrupted, code):
+    from bmpuppet.cli import main
+    from bmpuppet.network.training import benchmark
+
+    _, data = trained
+    run = {"seconds": 60.0, "target_s": 600.0, "of_target": 0.1, "gaits": ["slow", "fast"], "jobs": 1,
+           "seeds": {"tried": [0], "winner": 0, "outcomes": [], "outcomes_up_to_epoch": None},
+           "targets_met": met, "epochs": 10, "interrupted": interrupted}
+    monkeypatch.setattr(benchmark, "fresh_training", lambda *args: run)
+    assert main(["bench", "--training", "--fresh", "--data", str(data), "--jobs", "1"]) == code
+    assert "from scratch, 1 seed(s) side by side: 60.0 s wall" in capsys.readouterr().out

@@ -376,7 +376,7 @@ def bench_command(args: argparse.Namespace) -> int:
             run = fresh_training(args.data, jobs, TrainConfig(seed=args.seed))
             results = {"machine": machine(), "fresh_training": run}
             print(json.dumps(results, indent=2) if args.json else format_fresh(results))
-            return 0
+            return 0 if verdict_ok(run) else 1
         results = {"machine": machine(), "training": training(args.model, args.data)}
         print(json.dumps(results, indent=2) if args.json else format_training(results))
         return 0 if results["training"]["same_weights"] or verdict_ok(results["training"]) else 1
