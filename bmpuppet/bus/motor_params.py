@@ -226,3 +226,10 @@ def identified_params(model: str, volts: float, p_gain: int, time_constant_s: fl
     for_lag = time_constant_s * volts * duty_per_rad - p.viscous * ratio
     for_speed = (volts - ratio * p.coulomb) / top - p.viscous * ratio
     return replace(p, ke=max(for_lag, for_speed))
+
+
+def top_speed_dps(p: MotorParams, volts: float) -> float:
+    """Degrees a second motor `p` turns at full duty with no load, from its equations (for an
+    identified motor at most the top speed measured, identified_params)."""
+    ratio = p.resistance / p.kt
+    return math.degrees((volts - ratio * p.coulomb) / (p.ke + p.viscous * ratio))

@@ -261,9 +261,10 @@ def _check_gaits(cal: Calibration, which: str, max_tracking_deg: float) -> int:
         slowest = f", set by {fit.joint}" if fit.joint else ""
         print(f"  fits the speed limits at tempo {fit.tempo:.2f}{slowest}")
         angles = joint_angles(cycle)
-        choice = auto.choose(np.tile(angles, (LAPS, 1)))
+        laps = np.tile(angles, (LAPS, 1))
+        choice = auto.choose(laps)
         print(f"  tempo auto {choice.tempo:.2f}: {choice.reasons()}")
-        p99 = forecast.p99(np.tile(angles, (LAPS, 1)), choice.tempo)
+        p99 = forecast.p99(laps, choice.tempo)
         print(f"  predicted tracking p99 deg at {choice.tempo:.2f}: " + "  ".join(
             f"{name} {value:.1f}" for name, value in zip(JOINT_NAMES, p99)))
         torques = peak_torques(cal, angles, gaitset.fps, min(choice.tempo, 1.0))

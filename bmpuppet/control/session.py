@@ -40,7 +40,6 @@ from bmpuppet.control.lead import Lead, choose_lead, meant_goal
 from bmpuppet.control.tempo import Tempo, check_tempo
 from bmpuppet.control.tracking_forecast import TrackingForecast
 from bmpuppet.control.tracking import DEFAULT_MAX_TRACKING_DEG, GoalSpeeds, TrackingError, TrackingMonitor
-from bmpuppet.markers import JOINT_NAMES
 from bmpuppet.stops import Stop, StopCause
 
 if TYPE_CHECKING:
@@ -329,7 +328,7 @@ def run_puppet(options: RunOptions, commands: CommandInput,
     steering = Steering(oscillator.gait_names, _schedule(options, oscillator.gait_names), options.filter_passes)
     rate = oscillator.model.fps
     figures = servo_figures(cal)
-    limits = np.array([figures.speed_limits(cal)[name] for name in JOINT_NAMES])
+    limits = np.array(list(figures.speed_limits(cal).values()))
     lead = choose_lead(cal, options.lead_ms, options.bus.dynamics, rate, figures)
     motor = options.bus.dynamics == "motor"
     forecast = TrackingForecast(cal, figures, lead, rate) if motor else None

@@ -13,13 +13,12 @@ A section measured on another model or at another voltage is not used, and the l
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 from bmpuppet.bus.control_table import MODELS
 from bmpuppet.bus.follower import FollowerFactory
 from bmpuppet.bus.motor import MotorFollower
-from bmpuppet.bus.motor_params import MotorParams, identified_params, motor_params
+from bmpuppet.bus.motor_params import MotorParams, identified_params, motor_params, top_speed_dps
 from bmpuppet.bus.servo_speed import no_load_dps
 from bmpuppet.markers import JOINT_NAMES
 from bmpuppet.puppet.calibration import Calibration
@@ -90,12 +89,5 @@ def servo_figures(cal: Calibration) -> ServoFigures:
         figures = found.joints[name]
         params[name] = identified_params(cal.model, cal.supply_voltage, p_gain, figures.time_constant.value,
                                          figures.top_speed.value)
-        top[name] = _no_load_dps(params[name], cal.supply_voltage)
+        top[name] = top_speed_dps(params[name], cal.supply_voltage)
     return ServoFigures(params, top, measured)
-
-
-def _no_load_dps(p: MotorParams, volts: float) -> float:
-    """Degrees a second motor `p` turns at full duty with no load: its top speed (at most the
-    identified one, identified_params)."""
-    ratio = p.resistance / p.kt
-    return math.degrees((volts - ratio * p.coulomb) / (p.ke + p.viscous * ratio))
