@@ -47,6 +47,21 @@ def filter_pass(model, frames):
     return np.tanh(hidden @ model.f_w_out.T + model.f_b_out)
 
 
+def tiny_trainer(config):
+    """A generator trainer on the tiny cycles and its targets in [-1, 1] units."""
+    from bmpuppet.network.model import coordinate_range
+    from bmpuppet.network.nets import TransitionFilter
+    from bmpuppet.network.training.body import BodyLimits
+    from bmpuppet.network.training.generator import GeneratorTrainer
+
+    cycles = tiny_cycles()
+    lo, hi = coordinate_range(cycles[n] for n in NAMES)
+    targets = [2.0 * (cycles[n].reshape(len(cycles[n]), -1) - lo) / (hi - lo) - 1.0 for n in NAMES]
+    trainer = GeneratorTrainer(NAMES, targets, BodyLimits(list(cycles.values()), lo, hi, config),
+                               TransitionFilter(config.filter_hidden), config, torch.Generator().manual_seed(0))
+    return trainer, targets
+
+
 def test_same_seed_same_model_and_other_seed_another():
     config = replace(TINY, max_epochs=15, filter_epochs=20)
     first = train(NAMES, tiny_cycles(), 24.0, config).model
@@ -69,17 +84,9 @@ def test_a_generator_stuck_before_the_first_goal_is_drawn_afresh_from_its_own_se
 
 def test_a_failing_switch_still_off_its_cycle_after_the_settle_limit_pays_for_those_frames_only():
     from bmpuppet.network.evaluation import SETTLE_LIMIT
-    from bmpuppet.network.model import coordinate_range
-    from bmpuppet.network.nets import TransitionFilter
-    from bmpuppet.network.training.body import BodyLimits
-    from bmpuppet.network.training.generator import GeneratorTrainer
 
     config = replace(TINY, grace=24, scored_frames=60, settle_weight=4.0, settle_margin=0.001)
-    cycles = tiny_cycles()
-    lo, hi = coordinate_range(cycles[n] for n in NAMES)
-    targets = [2.0 * (cycles[n].reshape(len(cycles[n]), -1) - lo) / (hi - lo) - 1.0 for n in NAMES]
-    trainer = GeneratorTrainer(NAMES, targets, BodyLimits(list(cycles.values()), lo, hi, config),
-                               TransitionFilter(config.filter_hidden), config, torch.Generator().manual_seed(0))
+    trainer, targets = tiny_trainer(config)
     trainer.steady_cycles = [torch.as_tensor(t, dtype=torch.float32) for t in targets]
     cycle = torch.as_tensor(targets[0], dtype=torch.float32)
     on_cycle = cycle[torch.arange(config.scored_frames) % len(cycle)][None]
@@ -95,6 +102,30 @@ def test_a_failing_switch_still_off_its_cycle_after_the_settle_limit_pays_for_th
     assert cost["late, settled last check"] == pytest.approx(0.01 * late_share, rel=1e-3)
     assert cost["late"] == pytest.approx(0.01 * late_share + 4.0 * (0.01 - 0.001), rel=1e-3)
     assert cost["early"] == pytest.approx(0.01 * (1 - late_share), rel=1e-3)
+
+
+def test_checkpoints_are_the_moving_average_of_the_weights_and_a_rollback_starts_it_again():
+    trainer, _ = tiny_trainer(replace(TINY, average_decay=0.75))
+    steps = []
+    for _ in range(3):
+        trainer.epoch()
+        steps.append(trainer.net.w_context.detach().clone())
+    # the average starts at the first step's weights, then moves a quarter of the way each step
+    expected = 0.75 * (0.75 * steps[0] + 0.25 * steps[1]) + 0.25 * steps[2]
+    torch.testing.assert_close(trainer.checkpoint_net.w_context, expected, rtol=0, atol=1e-6)
+    assert not torch.allclose(trainer.checkpoint_net.w_context, steps[2], atol=1e-6)
+    trainer.best_score = 1e-9                     # the next epoch's error is a collapse from it: roll back
+    trainer.goal = TINY.attractor_goal
+    trainer.consider({"slow": 1.0, "fast": 1.0}, {"slow": 1.0, "fast": 1.0})
+    assert trainer.rollbacks == 1
+    trainer.epoch()
+    torch.testing.assert_close(trainer.checkpoint_net.w_context, trainer.net.w_context, rtol=0, atol=0)
+
+
+def test_with_no_averaging_the_checkpoint_is_the_last_weights():
+    trainer, _ = tiny_trainer(replace(TINY, average_decay=0.0))
+    trainer.epoch()
+    assert trainer.checkpoint_net is trainer.net
 
 
 @pytest.mark.parametrize("grace, smooth_frames", [(24, 12), (8, 20)])

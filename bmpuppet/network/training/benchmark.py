@@ -20,6 +20,7 @@ from bmpuppet.network.training.seeds import describe_seeds, train_seeds
 from bmpuppet.network.training.train import train
 
 TRAINING_TARGET_S = 600.0
+BEFORE_AVERAGING = {"average_decay": 0.0}  # what a model recorded before checkpoints were averaged was trained with
 
 
 def training(model_path: Path, data_path: Path) -> dict:
@@ -33,7 +34,7 @@ def training(model_path: Path, data_path: Path) -> dict:
         raise InputError(f"{model_path} was trained --from another model; bench --training repeats trainings "
                          "from scratch only")
     try:
-        config = TrainConfig(**recorded)
+        config = TrainConfig(**{**BEFORE_AVERAGING, **recorded})
     except TypeError:
         raise InputError(f"{model_path} was trained with options this version does not have") from None
     started = time.monotonic()

@@ -27,6 +27,7 @@ class TrainConfig:
     learning_rate: float = 1e-3             # Adam's usual rate, up to the attractor goal
     attractor_learning_rate: float = 1e-3   # from the attractor goal on; = learning_rate, kept so models repeat
     final_learning_rate: float = 5e-5       # at the final goal: small steps that keep a met fit
+    average_decay: float = 0.98             # checkpoints are the weights' moving average (~50 epochs): see generator
     attractor_goal: float = 0.01            # runs start from other states from here: before, there are no cycles
     phase_samples: int = 12                 # phases of each other gait switched from per epoch (evaluate: all)
     noise_starts: int = 2                   # noisy own states per gait and epoch: the cycle must pull them in
@@ -88,6 +89,8 @@ class TrainConfig:
             raise InputError("filter noise and filter bone weight must be >= 0")
         if self.restart_epochs < 0:
             raise InputError("restart epochs must be >= 0 (0: never draw the generator afresh)")
+        if not 0.0 <= self.average_decay < 1.0:
+            raise InputError(f"average decay must be in [0, 1) (0: the last weights), got {self.average_decay}")
         if self.smooth_frames < 1:
             raise InputError("smooth frames must be at least 1")
 

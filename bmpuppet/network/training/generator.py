@@ -15,7 +15,7 @@ from bmpuppet.network.evaluation import SETTLE_LIMIT
 from bmpuppet.network.training.blends import BlendRuns
 from bmpuppet.network.training.body import BodyLimits, phase_candidates
 from bmpuppet.network.training.config import TrainConfig
-from bmpuppet.network.training.optim import adam, clip_gradients, snapshot
+from bmpuppet.network.training.optim import adam, clip_gradients, moving_average, snapshot
 from bmpuppet.network.training.start import load_generator
 
 
@@ -48,6 +48,7 @@ class GeneratorTrainer:
         if start is not None:   # a Model to start from (train --from): start.py
             load_generator(self.net, start, names)
         self.optimiser = adam(self.net.parameters(), config.learning_rate)
+        self.averaged = moving_average(self.net, config.average_decay) if config.average_decay else None
         self.cycle_states: list | None = None
         self.steady_states: list | None = None  # where each gait's long free run has got to
         self.steady_cycles: list | None = None  # the last cycle of each long free run (outputs)
@@ -166,6 +167,8 @@ class GeneratorTrainer:
         total.backward()
         clip_gradients(self.net.parameters(), 1.0)
         self.optimiser.step()
+        if self.averaged is not None:
+            self.averaged.update_parameters(self.net)
         self.cycle_states = new_cycle_states
         self.steady_states = new_steady_states or None
         self.steady_cycles = new_steady_cycles or None
@@ -196,6 +199,15 @@ class GeneratorTrainer:
         at full weight even where they meet the goal, at the learning rate the goal has reached
         (the gaits are fitted with the blends, not disturbed by them after they are fitted)."""
         self.blending = True
+
+    @property
+    def checkpoint_net(self):
+        """The weights a checkpoint is evaluated and kept with: their moving average over the last
+        epochs (average_decay), or the last weights when it is 0. Near the final goal each Adam
+        step moves the fit by about as much as the goal's margin, up and down, so the last
+        weights rarely meet every check at once; their mean over ~50 epochs does, in less than
+        half the epochs (docs/training.md)."""
+        return self.net if self.averaged is None else self.averaged.module
 
     @property
     def attracting(self) -> bool:
@@ -229,6 +241,8 @@ class GeneratorTrainer:
             for group in self.optimiser.param_groups:
                 group["lr"] = rate
             self.steady_states = self.steady_cycles = None
+            if self.averaged is not None:
+                self.averaged.n_averaged.zero_()  # the average starts again from the restored weights
             if self.blends is not None:
                 self.blends.restart()
             self.rollbacks += 1

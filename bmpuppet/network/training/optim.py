@@ -28,6 +28,15 @@ def clip_gradients(parameters: Iterable, max_norm: float) -> None:
     torch.nn.utils.clip_grad_norm_(parameters, max_norm, foreach=True)
 
 
+def moving_average(net, decay: float):
+    """The exponential moving average of `net`'s weights (torch's AveragedModel, foreach lerp),
+    to be updated after each step; its `module` is a Generator like `net`. With decay 0 it is
+    the last weights themselves."""
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    return AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(decay))
+
+
 def snapshot(state: State) -> State:
     """A copy of a state dict (a module's or an optimiser's) with every tensor cloned: what
     copy.deepcopy gives at a fifth of its cost, which each epoch before the attractor phase pays

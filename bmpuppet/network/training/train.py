@@ -138,11 +138,11 @@ def _train(names: Sequence[str], cycles: Mapping[str, np.ndarray], fps: float, c
                 trainer = GeneratorTrainer(names, targets, body, filt, config, rng)
                 started_epoch, restarts = epoch, restarts + 1
             if trainer.finishing and config.check_every and epoch % config.check_every == 0:
-                evaluation = _check(trainer.net, filt, names, cycles, fps, lo, hi, config)
+                evaluation = _check(trainer.checkpoint_net, filt, names, cycles, fps, lo, hi, config)
                 report.check_score = evaluation.score()
                 trainer.note_switches(evaluation)
                 if report.check_score < checked[0]:
-                    checked = (report.check_score, snapshot(trainer.net.state_dict()), epoch)
+                    checked = (report.check_score, snapshot(trainer.checkpoint_net.state_dict()), epoch)
                 foundation_met = evaluation.foundation_ratio() < 1.0
                 if trainer.blends is not None and blend_stage_epoch is None:
                     trainer.start_blending()  # with the first full evaluation
