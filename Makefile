@@ -52,12 +52,12 @@ test-kernels: $(STAMP)
 	done
 
 # Rebuild the shipped gait set from the three DeepMimic clips its recipe names, then retrain the
-# shipped model on it (5 min 44 s on the README's 2-core machine; training stops at the first
+# shipped model on it (about 5 min on the 2-core machine of docs/results.md; training stops at the first
 # checkpoint that passes every check of `bmpuppet evaluate`). Both commands are the README's.
 assets: $(STAMP)
 	test -d $(MOCAP) || { echo "no mocap clips at $(MOCAP); pass MOCAP=/path/to/deepmimic" >&2; exit 2; }
 	$(BIN)/bmpuppet data build $(ASSETS)/gaits.yaml --mocap $(MOCAP) -o $(ASSETS)/gaits.npz --force
-	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 0 --jobs 1 --force
+	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 1 --jobs 1 --force
 
 # Remake every figure and GIF of the README and the manual from the shipped assets.
 figures: $(RUNTIME)

@@ -13,6 +13,7 @@ from bmpuppet.network.model import gaitset_digest
 
 SETTLE_FRAMES = 240   # 10 s from rest before the comparison; evaluate checks the long run
 MAX_CYCLE_MSE = 0.002  # metres squared, as in issue 3
+QUICK_SETTLE = 24      # frames: one second, the paper's Figure 2 shows about 19
 
 
 @pytest.fixture(scope="module")
@@ -38,11 +39,13 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
 
 def test_shipped_model_meets_every_evaluation_target(shipped):
     """The README's results, as a guard: fit, period, stability, every switch phase settling
-    within 48 frames, the filter, bone lengths and moves, the filter at every switch phase and
+    within 48 frames (the check; the shipped model within 24), the filter, bone lengths and moves, the filter at every switch phase and
     every blend check, as `bmpuppet evaluate` checks them."""
     model, gaitset = shipped
     evaluation = evaluate(model, gaitset.cycles, timed=False)
     assert [name for name, ok in evaluation.checks().items() if not ok] == [] and evaluation.score() < 1
+    slow = {f"{s.source} -> {s.target}": s.worst for s in evaluation.switches if s.worst > QUICK_SETTLE}
+    assert slow == {}, f"switches the shipped model takes longer than {QUICK_SETTLE} frames to settle from: {slow}"
 
 
 def test_generate_on_a_steady_gait_reproduces_its_cycle(shipped, tmp_path, capsys):
