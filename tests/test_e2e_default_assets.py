@@ -39,8 +39,9 @@ def test_model_records_the_digest_of_the_shipped_gait_set(shipped):
 
 def test_shipped_model_meets_every_evaluation_target(shipped):
     """The README's results, as a guard: fit, period, stability, every switch phase settling
-    within 48 frames (the check; the shipped model within 24), the filter, bone lengths and moves, the filter at every switch phase and
-    every blend check, as `bmpuppet evaluate` checks them."""
+    within 48 frames (the check; the shipped model within 24), the filter, bone lengths and
+    moves, the filter at every switch phase and every blend check, as `bmpuppet evaluate`
+    checks them."""
     model, gaitset = shipped
     evaluation = evaluate(model, gaitset.cycles, timed=False)
     assert [name for name, ok in evaluation.checks().items() if not ok] == [] and evaluation.score() < 1
