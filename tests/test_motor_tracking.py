@@ -21,9 +21,13 @@ class NoCommands:
         return []
 
 
+WALK_TEMPO = 0.77   # what auto tempo plays walk_a at under the speed limits: fixed, so the bound only warns
+
+
 def _walk(max_tracking_deg: float = 10.0):
     bus = BusOptions(mock=True, clock="virtual", feedback_every=1, max_tracking_deg=max_tracking_deg)
-    return run_puppet(RunOptions(bus=bus, gait="walk_a", seconds=6, lead_ms=0.0), NoCommands())   # the motor's own lag
+    options = RunOptions(bus=bus, gait="walk_a", seconds=6, lead_ms=0.0, tempo=WALK_TEMPO)  # the motor's own lag
+    return run_puppet(options, NoCommands())
 
 
 @pytest.fixture(scope="module")
