@@ -205,8 +205,8 @@ class GeneratorTrainer:
         """The weights a checkpoint is evaluated and kept with: their moving average over the last
         epochs (average_decay), or the last weights when it is 0. Near the final goal each Adam
         step moves the fit by about as much as the goal's margin, up and down, so the last
-        weights rarely meet every check at once; their mean over ~50 epochs does, in less than
-        half the epochs (docs/training.md)."""
+        weights rarely meet every check at once; their mean over ~50 epochs does sooner (seed 0
+        of the shipped set: epoch 1050 against 2500, docs/results.md)."""
         return self.net if self.averaged is None else self.averaged.module
 
     @property

@@ -7,7 +7,11 @@ gives the same weights, bit for bit, as with torch's defaults.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    import torch
+    from torch.optim.swa_utils import AveragedModel
 
 State = TypeVar("State")
 
@@ -28,10 +32,9 @@ def clip_gradients(parameters: Iterable, max_norm: float) -> None:
     torch.nn.utils.clip_grad_norm_(parameters, max_norm, foreach=True)
 
 
-def moving_average(net, decay: float):
+def moving_average(net: torch.nn.Module, decay: float) -> AveragedModel:
     """The exponential moving average of `net`'s weights (torch's AveragedModel, foreach lerp),
-    to be updated after each step; its `module` is a Generator like `net`. With decay 0 it is
-    the last weights themselves."""
+    to be updated after each step; its `module` is a network like `net`."""
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
     return AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(decay))
