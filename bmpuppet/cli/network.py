@@ -8,8 +8,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bmpuppet.assets import DEFAULT_GAITSET, DEFAULT_MODEL
+
+if TYPE_CHECKING:
+    from bmpuppet.network.training.config import TrainConfig
 
 DEFAULTS_NOTE = "the README gives the exact command of the shipped model"
 
@@ -97,7 +101,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_evaluate)
 
 
-def train_config(args: argparse.Namespace):
+def train_config(args: argparse.Namespace) -> TrainConfig:
     """The TrainConfig that `train`'s options ask for: every other figure keeps its default."""
     from dataclasses import replace
 

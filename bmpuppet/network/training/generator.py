@@ -8,6 +8,7 @@ epoch, and is scored only after a grace period against the target cycle at its b
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from bmpuppet.network.training.body import BodyLimits, phase_candidates
 from bmpuppet.network.training.config import TrainConfig
 from bmpuppet.network.training.optim import adam, clip_gradients, moving_average, snapshot
 from bmpuppet.network.training.start import load_generator
+
+if TYPE_CHECKING:
+    from bmpuppet.network.nets import Generator
 
 
 class GeneratorTrainer:
@@ -201,7 +205,7 @@ class GeneratorTrainer:
         self.blending = True
 
     @property
-    def checkpoint_net(self):
+    def checkpoint_net(self) -> Generator:
         """The weights a checkpoint is evaluated and kept with: their moving average over the last
         epochs (average_decay), or the last weights when it is 0. Near the final goal each Adam
         step moves the fit by about as much as the goal's margin, up and down, so the last
