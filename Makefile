@@ -57,7 +57,7 @@ test-kernels: $(STAMP)
 assets: $(STAMP)
 	test -d $(MOCAP) || { echo "no mocap clips at $(MOCAP); pass MOCAP=/path/to/deepmimic" >&2; exit 2; }
 	$(BIN)/bmpuppet data build $(ASSETS)/gaits.yaml --mocap $(MOCAP) -o $(ASSETS)/gaits.npz --force
-	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 1 --jobs 1 --force
+	$(BIN)/bmpuppet train --data $(ASSETS)/gaits.npz -o $(ASSETS)/model.npz --seed 0 --jobs 1 --force
 
 # Remake every figure and GIF of the README and the manual from the shipped assets.
 figures: $(RUNTIME)

@@ -163,25 +163,27 @@ def test_the_fresh_training_bench_exits_1_unless_a_seed_passed_every_check(train
     assert "from scratch, 1 seed(s) side by side: 60.0 s wall" in capsys.readouterr().out
 
 
-def test_a_model_recorded_before_checkpoints_were_averaged_repeats_without_averaging(tmp_path):
+def test_a_model_recorded_before_averaging_and_reach_repeats_without_them(tmp_path):
     from dataclasses import replace
 
     from test_train import NAMES, TINY, tiny_cycles
 
     from bmpuppet.motion.gaitset import GaitSet, save_gaitset
     from bmpuppet.network.model import load_model, save_model
-    from bmpuppet.network.training.benchmark import training
+    from bmpuppet.network.training.benchmark import FIELDS_ADDED, training
     from bmpuppet.network.training.files import train_file
 
     save_gaitset(GaitSet(NAMES, 24.0, tiny_cycles()), tmp_path / "set.npz", overwrite=False)
     checked = replace(TINY, max_epochs=20, filter_epochs=20, finish_goal=TINY.first_goal, check_every=5,
-                      check_frames=500, average_decay=0.0)   # checkpoints from the start, the last weights
+                      check_frames=500, average_decay=0.0, filter_clean_weight=0.0, filter_reach_weight=0.0,
+                      reach_weight=0.0)   # checkpoints from the start, the last weights, no reach costs
     train_file(tmp_path / "set.npz", tmp_path / "last.npz", checked, overwrite=False)
     old = load_model(tmp_path / "last.npz")
     assert old.metadata["best_check_epoch"] is not None   # the weights kept are a checkpoint's
-    recorded = {key: value for key, value in old.metadata["config"].items() if key != "average_decay"}
+    recorded = {key: value for key, value in old.metadata["config"].items() if key not in FIELDS_ADDED}
     save_model(replace(old, metadata={**old.metadata, "config": recorded}), tmp_path / "old.npz", overwrite=False)
     assert training(tmp_path / "old.npz", tmp_path / "set.npz")["same_weights"]
-    averaged = {**old.metadata, "config": {**recorded, "average_decay": 0.5}}
-    save_model(replace(old, metadata=averaged), tmp_path / "averaged.npz", overwrite=False)
-    assert not training(tmp_path / "averaged.npz", tmp_path / "set.npz")["same_weights"]
+    for field, value in (("average_decay", 0.5), ("filter_clean_weight", 4.0), ("reach_weight", 0.01)):
+        later = {**old.metadata, "config": {**recorded, field: value}}
+        save_model(replace(old, metadata=later), tmp_path / f"{field}.npz", overwrite=False)
+        assert not training(tmp_path / f"{field}.npz", tmp_path / "set.npz")["same_weights"], field

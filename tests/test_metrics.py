@@ -64,7 +64,7 @@ def test_evaluation_covers_every_ordered_switch_from_every_frame_and_is_plain_js
     assert not evaluation.checks()["fit"]
     assert len(evaluation.smoothness[0].raw) == 95
     assert all(len(g.reach_gap) == len(g.reach_ratio) == len(g.reach_where) == 3 for g in evaluation.gaits)
-    assert "reach (reported, not a check)" in evaluation.describe() and "reach" not in evaluation.checks()
+    assert evaluation.checks()["gaits_keep_reach"] == all(max(g.reach_gap) <= 1.0 for g in evaluation.gaits)
     json.dumps(evaluation.as_dict(), allow_nan=False)
 
 
@@ -134,7 +134,8 @@ def test_a_switchs_body_measures_are_those_of_the_oscillator_switched_at_each_fr
 def passing_evaluation():
     from bmpuppet.network.evaluation import Evaluation, GaitReport, SmoothnessReport, SwitchReport
 
-    gaits = [GaitReport("a", 10, 0.0005, 10, 0.0, 0.001, 0.0005, 0.001)]
+    gaits = [GaitReport("a", 10, 0.0005, 10, 0.0, 0.001, 0.0005, 0.001, reach_gap=[0.2, 0.5, 0.7],
+                        reach_ratio=[1.0, 0.99, 0.98], reach_where=["r_ankle x"] * 3)]
     switches = [SwitchReport("a", "b", [3, 40], 40, 21.5, 0.04, 0.1, 0.15)]
     smoothness = [SmoothnessReport("a", "b", [0.1], [0.08], [0.05], 0.1, 0.05)]
     return Evaluation(gaits, switches, smoothness, step_median_us=30.0)
@@ -149,6 +150,9 @@ def test_score_is_below_one_exactly_when_every_check_passes():
     evaluation = passing_evaluation()
     evaluation.smoothness[0].twice_peak = 0.11
     assert not evaluation.checks()["filter_smooths_switch"] and evaluation.score() > 1
+    evaluation = passing_evaluation()
+    evaluation.gaits[0].reach_gap[2] = 1.2                          # twice filtered, short of the data's range
+    assert not evaluation.checks()["gaits_keep_reach"] and evaluation.score() == pytest.approx(FOUNDATION_RANK + 1.2)
 
 
 def test_a_failing_blend_ranks_above_any_failing_gait_or_switch_check():

@@ -186,7 +186,9 @@ def test_ctrl_c_returns_the_best_model_so_far():
 @pytest.mark.kernels
 def test_denoising_filter_pulls_noisy_frames_back_more_than_a_plain_one():
     cycles = tiny_cycles()
-    filtering = replace(TINY, max_epochs=1, filter_hidden=16, filter_epochs=1500)
+    # the noise alone (test_train_reach has the terms that keep the known frames)
+    filtering = replace(TINY, max_epochs=1, filter_hidden=16, filter_epochs=1500, filter_clean_weight=0.0,
+                        filter_reach_weight=0.0)
     plain = train(NAMES, cycles, 24.0, replace(filtering, filter_noise=0.0)).model
     noisy = train(NAMES, cycles, 24.0, replace(filtering, filter_noise=0.15)).model
     frames = np.concatenate([plain.to_units(c) for c in cycles.values()])
@@ -215,7 +217,8 @@ def rigid_leg_cycles():
 @pytest.mark.kernels
 def test_filter_bone_weight_keeps_the_legs_of_filtered_noisy_frames_at_length():
     cycles = rigid_leg_cycles()
-    config = replace(TINY, max_epochs=1, filter_hidden=16, filter_noise=0.15, filter_epochs=1500)
+    config = replace(TINY, max_epochs=1, filter_hidden=16, filter_noise=0.15, filter_epochs=1500,
+                     filter_clean_weight=0.0, filter_reach_weight=0.0)   # the bone weight alone
     plain = train(NAMES, cycles, 24.0, config).model
     weighted = train(NAMES, cycles, 24.0, replace(config, filter_bone_weight=3.0)).model
     frames = np.concatenate([plain.to_units(c) for c in cycles.values()])

@@ -55,3 +55,15 @@ def test_every_failed_check_names_its_gaits_and_what_to_try():
     assert "Try --blend-runs 4" in blend_line
     after_stage = verdict_lines(evaluation, GaitSet(NAMES, 24.0, cycles), blend_stage=True)
     assert "Try more seeds" in next(line for line in after_stage if line.startswith("FAIL blend"))
+
+
+def test_a_gait_short_of_its_reach_is_named_with_the_output_and_the_range_and_what_to_try():
+    from test_metrics import passing_evaluation
+
+    evaluation = passing_evaluation()
+    evaluation.gaits[0].reach_gap[2], evaluation.gaits[0].reach_ratio[2] = 1.5, 0.93
+    assert failures(evaluation) == {"gaits_keep_reach": ["a twice filtered r_ankle x at 0.93 of the data's range"]}
+    lines = verdict_lines(evaluation, GaitSet(("a",), 24.0, {"a": legs_at_length(30, 0.0)}))
+    assert lines[1] == ("FAIL gaits_keep_reach (within 3% or 1 cm): a twice filtered r_ankle x at 0.93 of the data's "
+                        "range. Try a lower --filter-noise where only the filtered outputs fall short, or more seeds "
+                        "(--jobs N, or another --seed) or a longer training (--max-epochs)")

@@ -19,6 +19,10 @@ Definitions (stated once here, printed by `bmpuppet evaluate`):
 - smoothness: the mean absolute frame-to-frame difference of the 30 coordinates (metres), per
   frame (the n-th value is frame n against frame n-1, from n = 1), around a switch at frame
   SWITCH_FRAME after a warm-up; its peak is taken over the SETTLE_LIMIT frames from the switch.
+- reach: over the last 4 cycles of the stability run, raw, once and twice filtered, the
+  fore-aft and vertical range of every ankle, knee, wrist and elbow marker is within
+  REACH_TOLERANCE of the data cycle's (or REACH_FLOOR_M, where that is more): the puppet's limbs
+  swing as far as the person's (measures.reach).
 - body: through every switch (the frame before it to the end of the settle run) the
   twice-filtered thighs and shanks stay within BONE_TOLERANCE of their mean length in the target
   gait, and no marker moves further in one frame than JUMP_FACTOR times the largest one-frame
@@ -90,8 +94,8 @@ class GaitReport:
     stability_mse: float
     filter_mse_once: float
     filter_mse_twice: float
-    # reported, not yet a check: per output (raw, once, twice filtered) of the steady run, the
-    # reach measure of measures.reach, the range ratio it is at, and which range
+    # per output (raw, once, twice filtered) of the steady run: the reach measure of
+    # measures.reach (below 1 passes), the range ratio it is at, and which range
     reach_gap: list[float] = field(default_factory=list)
     reach_ratio: list[float] = field(default_factory=list)
     reach_where: list[str] = field(default_factory=list)
@@ -140,6 +144,7 @@ class Evaluation:
             "filter_smooths_switch": all(s.twice_peak < s.raw_peak for s in self.smoothness),
             "filter_keeps_gaits": all(max(g.filter_mse_once, g.filter_mse_twice) <= FILTER_DISTORTION_GOAL
                                       for g in self.gaits),
+            "gaits_keep_reach": all(max(g.reach_gap) <= 1.0 for g in self.gaits),
             "bones_keep_length": all(s.bone_error <= BONE_TOLERANCE for s in self.switches),
             "no_teleport": all(s.largest_move <= s.move_limit for s in self.switches),
             **self.phases.checks(),
@@ -155,6 +160,7 @@ class Evaluation:
         ratios += [g.stability_mse / STABILITY_GOAL for g in self.gaits]
         ratios += [0.0 if g.period == g.cycle_frames else failed for g in self.gaits]
         ratios += [max(g.filter_mse_once, g.filter_mse_twice) / FILTER_DISTORTION_GOAL for g in self.gaits]
+        ratios += [max(g.reach_gap) for g in self.gaits]
         ratios += [s.worst / SETTLE_LIMIT if s.worst is not None
                    else 2.0 + sum(f is None for f in s.settle_frames) / len(s.settle_frames)
                    for s in self.switches]
@@ -189,7 +195,7 @@ class Evaluation:
         for g in self.gaits:
             lines.append(f"{g.name:9} {g.cycle_frames:6d}  {g.fit_mse:.5f}  {g.period:6d}  "
                          f"{g.stability_mse:13.5f}  {g.filter_mse_once:.5f}/{g.filter_mse_twice:.5f}")
-        lines.append(f"reach (reported, not a check): of the fore-aft (x) and vertical (y) ranges of the ankles, "
+        lines.append(f"reach: of the fore-aft (x) and vertical (y) ranges of the ankles, "
                      f"knees, wrists and elbows, the one furthest from the data's (within {REACH_TOLERANCE:.0%} or "
                      f"{100 * REACH_FLOOR_M:g} cm), as a share of it")
         for g in self.gaits:

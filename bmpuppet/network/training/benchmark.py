@@ -20,7 +20,9 @@ from bmpuppet.network.training.seeds import describe_seeds, train_seeds
 from bmpuppet.network.training.train import train
 
 TRAINING_TARGET_S = 600.0
-BEFORE_AVERAGING = {"average_decay": 0.0}  # what a model recorded before checkpoints were averaged was trained with
+# What a model recorded before each of these fields existed was trained with: checkpoints not
+# averaged, a filter and a generator that did not keep the gaits' reach.
+FIELDS_ADDED = {"average_decay": 0.0, "filter_clean_weight": 0.0, "filter_reach_weight": 0.0, "reach_weight": 0.0}
 
 
 def training(model_path: Path, data_path: Path) -> dict:
@@ -34,7 +36,7 @@ def training(model_path: Path, data_path: Path) -> dict:
         raise InputError(f"{model_path} was trained --from another model; bench --training repeats trainings "
                          "from scratch only")
     try:
-        config = TrainConfig(**{**BEFORE_AVERAGING, **recorded})
+        config = TrainConfig(**{**FIELDS_ADDED, **recorded})
     except TypeError:
         raise InputError(f"{model_path} was trained with options this version does not have") from None
     started = time.monotonic()

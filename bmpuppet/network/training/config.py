@@ -54,7 +54,10 @@ class TrainConfig:
     smooth_ratio: float = 0.95              # the filter must bring a run's peak frame change under this x raw
     smooth_weight: float = 30.0             # the weight of the peak change past smooth_ratio
     smooth_frames: int = 12                 # frames after a switch that evaluate's every-phase filter check reads
-    filter_noise: float = 0.1               # --filter-noise
+    filter_noise: float = 0.2               # --filter-noise
+    filter_clean_weight: float = 4.0        # the filter leaves the data's frames where they are: see filter.py
+    filter_reach_weight: float = 0.0033     # ... and each gait's reach (evaluate's gaits_keep_reach)
+    reach_weight: float = 0.01              # each gait's long run keeps its reach, raw and filtered: see generator
     filter_epochs: int = 6000               # the filter trains first, on every frame of every gait
     filter_bone_weight: float = 10.0        # --filter-bone-weight
     context_gain: float = 1.1               # context weights' scale at the start: just past the edge of oscillation

@@ -157,6 +157,8 @@ class GeneratorTrainer:
                 if part == "steady":
                     new_steady_states.append(hidden_states[offset:offset + 1, -1].detach())
                     new_steady_cycles.append(outputs[offset, -self.lengths[g]:].detach())
+                    if config.reach_weight:
+                        total = total + config.reach_weight * self._reach_cost(g, outputs[offset, config.grace:])
                 elif part != "rest" and self.steady_cycles is not None:
                     total = total + boost * self._own_cycle_cost(g, (name, part) in self.unsettled,
                                                                  outputs[offset:offset + n, config.grace:])
@@ -197,6 +199,14 @@ class GeneratorTrainer:
         if unsettled and config.settle_weight and late < errors.shape[1]:
             cost = cost + config.settle_weight * self.torch.relu(errors[:, late:] - config.settle_margin).mean()
         return cost
+
+    def _reach_cost(self, g: int, scored):
+        """How far the ranges of the reach markers over the scored frames (T, 30) of the gait's
+        long free run fall from the data's, raw, once and twice filtered (BodyLimits.reach_cost,
+        summed): the fit's MSE weighs a wrist's few centimetres of swing little, and the filter
+        pulls extremes inward, so without it a gait plays smaller than its capture."""
+        once = self.filt(scored)[0]
+        return sum(self.body.reach_cost(frames, g) for frames in (scored, once, self.filt(once)[0]))
 
     def start_blending(self) -> None:
         """The blend stage: from now on every epoch also runs the blends, with every gait's runs

@@ -11,6 +11,7 @@ from bmpuppet.network.blend_evaluation import RECURRENCE_FRAMES, REPEAT_TOLERANC
 from bmpuppet.network.evaluation import (BONE_TOLERANCE, FILTER_DISTORTION_GOAL, FIT_GOAL, SETTLE_LIMIT,
                                          STABILITY_GOAL, Evaluation, evaluate)
 from bmpuppet.network.filter_evaluation import WORST_RATIO
+from bmpuppet.network.measures import REACH_FLOOR_M, REACH_TOLERANCE
 from bmpuppet.network.model import Model
 
 PLANAR_SPREAD = 0.05     # a thigh or shank that changes length more than this in 2D left the plane
@@ -23,6 +24,7 @@ TRY = {
     "switches_settle": f"a higher --settle-weight (extra cost of a failing switch's late frames), or {MORE_SEEDS}",
     "filter_smooths_switch": f"a higher --filter-noise, or {MORE_SEEDS}",
     "filter_keeps_gaits": "a larger --filter-hidden or a lower --filter-noise",
+    "gaits_keep_reach": f"a lower --filter-noise where only the filtered outputs fall short, or {MORE_SEEDS}",
     "bones_keep_length": f"a higher --filter-bone-weight, or {MORE_SEEDS}",
     "no_teleport": MORE_SEEDS,
     "filter_every_phase_median": f"a higher --filter-noise, or {MORE_SEEDS}",
@@ -46,6 +48,13 @@ def _unsettled(evaluation: Evaluation) -> list[str]:
     return parts
 
 
+def _short_reach(evaluation: Evaluation) -> list[str]:
+    return [f"{g.name} {output} {where} at {ratio:.2f} of the data's range"
+            for g in evaluation.gaits
+            for output, gap, ratio, where in zip(("raw", "once filtered", "twice filtered"), g.reach_gap,
+                                                 g.reach_ratio, g.reach_where) if gap > 1.0]
+
+
 def failures(evaluation: Evaluation) -> dict[str, list[str]]:
     """Per failed check, the gaits, switches or blends behind it with their numbers."""
     phases, blends = evaluation.phases.switches, evaluation.blends
@@ -60,6 +69,7 @@ def failures(evaluation: Evaluation) -> dict[str, list[str]]:
                                   if s.twice_peak >= s.raw_peak],
         "filter_keeps_gaits": _gaits_over(evaluation, lambda g: max(g.filter_mse_once, g.filter_mse_twice),
                                           FILTER_DISTORTION_GOAL),
+        "gaits_keep_reach": _short_reach(evaluation),
         "bones_keep_length": [f"{s.source} -> {s.target} legs off by {s.bone_error:.1%}"
                               for s in evaluation.switches if s.bone_error > BONE_TOLERANCE],
         "no_teleport": [f"{s.source} -> {s.target} moves {s.largest_move:.3f} m in a frame "
@@ -89,6 +99,7 @@ def _goal_names(check: str) -> str:
     goals = {"fit": f"MSE goal {FIT_GOAL}", "stability": f"MSE goal {STABILITY_GOAL}",
              "switches_settle": f"within {SETTLE_LIMIT} frames",
              "filter_keeps_gaits": f"MSE goal {FILTER_DISTORTION_GOAL}",
+             "gaits_keep_reach": f"within {REACH_TOLERANCE:.0%} or {100 * REACH_FLOOR_M:g} cm",
              "bones_keep_length": f"within {BONE_TOLERANCE:.0%}"}
     return f" ({goals[check]})" if check in goals else ""
 
