@@ -48,7 +48,7 @@ test: $(STAMP)
 KERNEL_PATHS := ATEN_CPU_CAPABILITY=default ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=COMPATIBLE MKL_CBWR=AVX2
 test-kernels: $(STAMP)
 	for path in $(KERNEL_PATHS); do \
-		echo "$$path:"; env $$path $(BIN)/python -m pytest -q -p no:cacheprovider -m kernels tests/test_train.py || exit 1; \
+		echo "$$path:"; env $$path $(BIN)/python -m pytest -q -p no:cacheprovider -m kernels tests/test_train.py tests/test_train_reach.py || exit 1; \
 	done
 
 # Rebuild the shipped gait set from the three DeepMimic clips its recipe names, then retrain the

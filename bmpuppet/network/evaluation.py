@@ -224,6 +224,7 @@ class Evaluation:
             "settle_tolerance_mse": SETTLE_TOLERANCE, "settle_limit_frames": SETTLE_LIMIT,
             "settle_run_frames": SETTLE_RUN, "switch_frame": SWITCH_FRAME,
             "bone_tolerance": BONE_TOLERANCE, "jump_factor": JUMP_FACTOR,
+            "reach_tolerance": REACH_TOLERANCE, "reach_floor_m": REACH_FLOOR_M,
         }
         return {"definitions": definitions, "checks": self.checks(), "score": self.score(),
                 "step_median_us": self.step_median_us,

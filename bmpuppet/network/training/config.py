@@ -62,7 +62,7 @@ class TrainConfig:
     filter_bone_weight: float = 10.0        # --filter-bone-weight
     context_gain: float = 1.1               # context weights' scale at the start: just past the edge of oscillation
     blend_runs: int = 4                     # --blend-runs; 0 trains no blends and fails the blend checks
-    blend_epochs: int = 2500                # the longest blend stage (the shipped model passed 1,300 into it)
+    blend_epochs: int = 2500                # the longest blend stage (the shipped model passed 1,600 into it)
     blend_hold_epochs: int = 20             # a blend keeps its weight 1,680 frames: the evaluation's warm-up
     blend_bone_weight: float = 15.0         # a blend's legs past bone_margin of the two gaits' mean
     blend_move_weight: float = 10.0         # a blend's markers past move_margin of the faster gait

@@ -220,7 +220,7 @@ class GeneratorTrainer:
         epochs (average_decay), or the last weights when it is 0. Near the final goal each Adam
         step moves the fit by about as much as the goal's margin, up and down, so the last
         weights rarely meet every check at once; their mean over ~50 epochs does sooner (seed 0
-        of the shipped set: epoch 1050 against 2500, docs/results.md)."""
+        of the shipped set before the reach terms: epoch 1050 against 2500, docs/results.md)."""
         return self.net if self.averaged is None else self.averaged.module
 
     @property
