@@ -74,3 +74,27 @@ def test_a_filter_that_keeps_the_known_frames_leaves_each_gaits_reach_nearer_the
 
     # this machine's kernels: 1.64 against 6.42 (1 is evaluate's limit)
     assert worst_gap(keeping) < 0.5 * worst_gap(plain) and worst_gap(plain) > 3.0
+
+
+@pytest.mark.kernels
+def test_a_generator_paying_for_reach_swings_its_long_run_nearer_the_datas_range():
+    from bmpuppet.network.evaluation import run_units
+    from bmpuppet.network.oscillator import Oscillator
+
+    cycles = tiny_cycles()
+    config = replace(TINY, filter_clean_weight=0.0, filter_reach_weight=0.0)   # the generator's term alone
+
+    def worst_gap(reach_weight):
+        model = train(NAMES, cycles, 24.0, replace(config, reach_weight=reach_weight)).model
+        osc = Oscillator(model, filter_passes=0)
+        gaps = []
+        for name, cycle in cycles.items():
+            osc.reset()
+            osc.set_gait(name)
+            gaps.append(reach(model.to_metres(run_units(osc, 400)[-4 * len(cycle):, 0]), cycle)[0])
+        return max(gaps)
+
+    # the raw output 400 frames on; on the CPU kernel paths, 0.53 to 1.02 with the reach term
+    # against 4.64 to 5.07 without (1 is evaluate's limit)
+    paying, not_paying = worst_gap(0.1), worst_gap(0.0)
+    assert paying < 0.5 * not_paying and not_paying > 3.0
