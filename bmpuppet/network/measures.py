@@ -17,6 +17,7 @@ LEG_BONES = ("thigh_r", "shank_r", "thigh_l", "shank_l")
 # A gait's reach: the fore-aft and vertical range of the limbs' far markers, against the data's,
 # within REACH_TOLERANCE of it or REACH_FLOOR_M where that is more (a small range's few mm).
 REACH_MARKERS = ("r_ankle", "l_ankle", "r_knee", "l_knee", "r_wrist", "l_wrist", "r_elbow", "l_elbow")
+REACH_INDEX = [INDEX[name] for name in REACH_MARKERS]
 REACH_TOLERANCE = 0.03
 REACH_FLOOR_M = 0.01
 
@@ -76,9 +77,8 @@ def reach(markers: np.ndarray, cycle: np.ndarray) -> tuple[float, float, str]:
     markers (N, 15, 2) and the same range of cycle (P, 15, 2), over what it may be, below 1 when
     every range is within REACH_TOLERANCE or REACH_FLOOR_M; that range's ratio to the data's;
     which it is, e.g. "r_ankle x"), over the x and y of every marker of REACH_MARKERS."""
-    index = [INDEX[name] for name in REACH_MARKERS]
-    ranges = np.ptp(np.asarray(markers)[:, index], axis=0)
-    data = np.ptp(np.asarray(cycle)[:, index], axis=0)
+    ranges = np.ptp(np.asarray(markers)[:, REACH_INDEX], axis=0)
+    data = np.ptp(np.asarray(cycle)[:, REACH_INDEX], axis=0)
     gaps = np.abs(ranges - data) / np.maximum(REACH_TOLERANCE * data, REACH_FLOOR_M)
     marker, axis = np.unravel_index(int(np.argmax(gaps)), gaps.shape)
     return float(gaps[marker, axis]), float(ranges[marker, axis] / data[marker, axis]), \

@@ -12,7 +12,7 @@ import numpy as np
 
 from bmpuppet.markers import BONES, INDEX
 from bmpuppet.motion.cycles import frame_steps
-from bmpuppet.network.measures import REACH_FLOOR_M, REACH_MARKERS, REACH_TOLERANCE
+from bmpuppet.network.measures import REACH_FLOOR_M, REACH_INDEX, REACH_TOLERANCE
 from bmpuppet.network.training.config import TrainConfig
 
 
@@ -40,8 +40,7 @@ class BodyLimits:
         self.move_limits = [config.move_margin * float(frame_steps(c).max()) for c in cycles_metres]
         self.bones = [(INDEX[a], INDEX[b]) for a, b in (BONES[n] for n in ("thigh_r", "shank_r", "thigh_l", "shank_l"))]
         self.cycle_lengths = [len(c) for c in cycles_metres]
-        self.reach_index = [INDEX[name] for name in REACH_MARKERS]
-        self.reach_ranges = [torch.as_tensor(np.ptp(np.asarray(c)[:, self.reach_index], axis=0), dtype=torch.float32)
+        self.reach_ranges = [torch.as_tensor(np.ptp(np.asarray(c)[:, REACH_INDEX], axis=0), dtype=torch.float32)
                              for c in cycles_metres]
         self.bone_lengths = [torch.as_tensor(self._lengths(torch.as_tensor(c, dtype=torch.float32)).mean(dim=0))
                              for c in cycles_metres]
@@ -53,7 +52,7 @@ class BodyLimits:
         """How far the fore-aft and vertical ranges of the reach markers over frames (..., T, 30)
         fall from gait's data cycle's, beyond half evaluate's reach tolerance (as a share of it),
         squared and averaged."""
-        markers = self.markers(frames)[..., self.reach_index, :]
+        markers = self.markers(frames)[..., REACH_INDEX, :]
         ranges = markers.amax(dim=-3) - markers.amin(dim=-3)
         data = self.reach_ranges[gait]
         allowed = self.torch.clamp(REACH_TOLERANCE * data, min=REACH_FLOOR_M)
